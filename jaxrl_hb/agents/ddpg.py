@@ -1,0 +1,159 @@
+"""DDPG (Lillicrap et al. 2016; the paper's Algorithm 2) as pure functions.
+
+Critic: minimise (y - Q(s, a))^2 with y = r + gamma * (1 - terminated) * Q'(s', mu'(s')).
+Actor: maximise Q(s, mu(s)). Targets follow by Polyak averaging with rate tau.
+Truncated episodes bootstrap (only `terminated` cuts the target).
+"""
+
+from typing import Sequence
+
+import chex
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from jaxrl_hb.agents import Agent
+from jaxrl_hb.networks import Actor, Critic
+from jaxrl_hb.types import PyTree, Transition
+
+
+@struct.dataclass
+class DDPGHParams:
+    """Sweepable hyperparameters: every field is an array leaf (scalar per lane)."""
+
+    gamma: chex.Array
+    tau: chex.Array
+    actor_lr: chex.Array
+    critic_lr: chex.Array
+    exploration_noise: chex.Array  # std of Gaussian action noise, in action units
+    learning_starts: chex.Array  # env steps of uniform random actions before the policy acts
+
+
+@struct.dataclass
+class DDPGState:
+    actor_params: PyTree
+    critic_params: PyTree
+    target_actor_params: PyTree
+    target_critic_params: PyTree
+    actor_opt_state: PyTree
+    critic_opt_state: PyTree
+    updates: chex.Array  # int32 scalar: gradient updates done
+
+
+# Adam without its learning rate: the rate is applied from hparams inside `update`, so
+# it stays an array leaf that a sweep can vary instead of a constant frozen in a closure.
+_adam = optax.scale_by_adam()
+
+
+def _apply_lr(updates: PyTree, lr: chex.Array) -> PyTree:
+    return jax.tree.map(lambda u: -lr * u, updates)
+
+
+def soft_update(target: PyTree, online: PyTree, tau: chex.Array) -> PyTree:
+    """Polyak averaging: target <- tau * online + (1 - tau) * target."""
+    return jax.tree.map(lambda t, o: tau * o + (1.0 - tau) * t, target, online)
+
+
+def critic_loss(critic_params, critic, target_q, batch: Transition):
+    """Mean squared Bellman error against fixed targets. target_q: [batch]."""
+    q = critic.apply(critic_params, batch.obs, batch.action)
+    return jnp.mean(jnp.square(q - target_q)), q
+
+
+def actor_loss(actor_params, actor, critic, critic_params, obs):
+    """-Q(s, mu(s)) averaged over the batch (deterministic policy gradient)."""
+    return -jnp.mean(critic.apply(critic_params, obs, actor.apply(actor_params, obs)))
+
+
+def td_target(batch: Transition, next_q: chex.Array, gamma: chex.Array) -> chex.Array:
+    """y = r + gamma * (1 - terminated) * Q'(s', mu'(s')). [batch]."""
+    return batch.reward + gamma * (1.0 - batch.terminated.astype(jnp.float32)) * next_q
+
+
+def make_ddpg(
+    obs_dim: int,
+    action_dim: int,
+    actor_hidden: Sequence[int],
+    critic_hidden: Sequence[int],
+    critic_layer_norm: bool = False,
+    action_low: float = -1.0,
+    action_high: float = 1.0,
+) -> Agent:
+    """Build DDPG's pure functions for the given (static) network shapes."""
+    actor = Actor(tuple(actor_hidden), action_dim, action_low, action_high)
+    critic = Critic(tuple(critic_hidden), critic_layer_norm)
+
+    def init(key: chex.PRNGKey, hparams: DDPGHParams) -> DDPGState:
+        del hparams
+        actor_key, critic_key = jax.random.split(key)
+        obs = jnp.zeros((1, obs_dim))
+        action = jnp.zeros((1, action_dim))
+        actor_params = actor.init(actor_key, obs)
+        critic_params = critic.init(critic_key, obs, action)
+        return DDPGState(
+            actor_params=actor_params,
+            critic_params=critic_params,
+            target_actor_params=actor_params,
+            target_critic_params=critic_params,
+            actor_opt_state=_adam.init(actor_params),
+            critic_opt_state=_adam.init(critic_params),
+            updates=jnp.zeros((), jnp.int32),
+        )
+
+    def greedy(state: DDPGState, obs: chex.Array) -> chex.Array:
+        return actor.apply(state.actor_params, obs)
+
+    def act(state: DDPGState, obs, key, hparams: DDPGHParams, env_step) -> chex.Array:
+        """Uniform random before learning_starts, then mu(s) + N(0, noise^2), clipped."""
+        uniform_key, noise_key = jax.random.split(key)
+        shape = obs.shape[:-1] + (action_dim,)
+        random_action = jax.random.uniform(
+            uniform_key, shape, minval=action_low, maxval=action_high
+        )
+        noise = hparams.exploration_noise * jax.random.normal(noise_key, shape)
+        policy_action = jnp.clip(greedy(state, obs) + noise, action_low, action_high)
+        return jnp.where(env_step < hparams.learning_starts, random_action, policy_action)
+
+    def update(state: DDPGState, batch: Transition, hparams: DDPGHParams):
+        next_action = actor.apply(state.target_actor_params, batch.next_obs)
+        next_q = critic.apply(state.target_critic_params, batch.next_obs, next_action)
+        target_q = jax.lax.stop_gradient(td_target(batch, next_q, hparams.gamma))
+
+        (c_loss, q), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(
+            state.critic_params, critic, target_q, batch
+        )
+        c_updates, critic_opt_state = _adam.update(c_grads, state.critic_opt_state)
+        critic_params = optax.apply_updates(
+            state.critic_params, _apply_lr(c_updates, hparams.critic_lr)
+        )
+
+        a_loss, a_grads = jax.value_and_grad(actor_loss)(
+            state.actor_params, actor, critic, critic_params, batch.obs
+        )
+        a_updates, actor_opt_state = _adam.update(a_grads, state.actor_opt_state)
+        actor_params = optax.apply_updates(
+            state.actor_params, _apply_lr(a_updates, hparams.actor_lr)
+        )
+
+        new_state = DDPGState(
+            actor_params=actor_params,
+            critic_params=critic_params,
+            target_actor_params=soft_update(state.target_actor_params, actor_params, hparams.tau),
+            target_critic_params=soft_update(
+                state.target_critic_params, critic_params, hparams.tau
+            ),
+            actor_opt_state=actor_opt_state,
+            critic_opt_state=critic_opt_state,
+            updates=state.updates + 1,
+        )
+        metrics = {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": jnp.mean(q)}
+        return new_state, metrics
+
+    return Agent(
+        init=init,
+        act=act,
+        greedy=greedy,
+        update=update,
+        metric_names=("critic_loss", "actor_loss", "q_mean"),
+    )

@@ -1,0 +1,93 @@
+"""Functional replay buffers over device arrays.
+
+`make_uniform_buffer(max_capacity, batch_size, add_batch_size, example)` returns a
+`ReplayBuffer(init, add, sample)` of pure functions over a `BufferState`. The ring's
+live capacity is a leaf of the state (<= the allocated `max_capacity`), so lanes of a
+vmapped sweep can each wrap at their own memory size.
+"""
+
+from typing import Callable, NamedTuple
+
+import chex
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from jaxrl_hb.types import PyTree
+
+
+@struct.dataclass
+class BufferState:
+    data: PyTree  # every leaf [max_capacity, ...]
+    position: chex.Array  # int32 scalar: next slot to write
+    size: chex.Array  # int32 scalar: number of filled slots (<= capacity)
+    capacity: chex.Array  # int32 scalar: slots in use, <= max_capacity
+
+
+class ReplayBuffer(NamedTuple):
+    init: Callable[..., BufferState]  # (capacity=None) -> BufferState
+    add: Callable[[BufferState, PyTree], BufferState]  # items: leaves [add_batch_size, ...]
+    sample: Callable[[BufferState, chex.PRNGKey], PyTree]  # -> leaves [batch_size, ...]
+
+
+def _check_positive(name: str, value: int) -> None:
+    if not isinstance(value, int) or value < 1:
+        raise ValueError(f"{name}={value!r} must be a positive integer")
+
+
+def make_uniform_buffer(
+    max_capacity: int, batch_size: int, add_batch_size: int, example: PyTree
+) -> ReplayBuffer:
+    """A circular buffer sampled uniformly (with replacement) over filled slots.
+
+    example: one item (no leading axis) giving each leaf's shape and dtype.
+    add_batch_size: items written per `add` call (e.g. the number of envs).
+    """
+    _check_positive("max_capacity", max_capacity)
+    _check_positive("batch_size", batch_size)
+    _check_positive("add_batch_size", add_batch_size)
+    if batch_size > max_capacity:
+        raise ValueError(
+            f"batch_size={batch_size} is larger than the replay memory {max_capacity}"
+        )
+    if add_batch_size > max_capacity:
+        raise ValueError(
+            f"add_batch_size={add_batch_size} is larger than the replay memory {max_capacity}"
+        )
+
+    def init(capacity=None) -> BufferState:
+        data = jax.tree.map(
+            lambda x: jnp.zeros((max_capacity,) + jnp.shape(x), jnp.asarray(x).dtype), example
+        )
+        cap = max_capacity if capacity is None else capacity
+        return BufferState(
+            data=data,
+            position=jnp.zeros((), jnp.int32),
+            size=jnp.zeros((), jnp.int32),
+            capacity=jnp.asarray(cap, jnp.int32),
+        )
+
+    def add(state: BufferState, items: PyTree) -> BufferState:
+        slots = (state.position + jnp.arange(add_batch_size)) % state.capacity
+        data = jax.tree.map(lambda buf, x: buf.at[slots].set(x), state.data, items)
+        return state.replace(
+            data=data,
+            position=(state.position + add_batch_size) % state.capacity,
+            size=jnp.minimum(state.size + add_batch_size, state.capacity),
+        )
+
+    def sample(state: BufferState, key: chex.PRNGKey) -> PyTree:
+        # maxval of at least 1 keeps an empty buffer from producing an invalid range;
+        # the loop never samples before `learning_starts` items are in.
+        idx = jax.random.randint(key, (batch_size,), 0, jnp.maximum(state.size, 1))
+        return jax.tree.map(lambda buf: buf[idx], state.data)
+
+    return ReplayBuffer(init=init, add=add, sample=sample)
+
+
+def buffer_nbytes(max_capacity: int, example: PyTree) -> int:
+    """Bytes the buffer's arrays will take, computed before anything is allocated."""
+    leaves = jax.tree.leaves(example)
+    return sum(
+        max_capacity * int(jnp.size(x)) * jnp.asarray(x).dtype.itemsize for x in leaves
+    )

@@ -1,0 +1,162 @@
+"""Typed run configuration: one frozen dataclass whose fields document themselves.
+
+Every field carries its help text in `metadata["help"]`; the CLI is generated from it.
+`PRESETS` hold the paper's Table II and our tuned defaults. `validate` rejects bad
+input with one line naming the field, the value and what is allowed, before anything
+is compiled or allocated. `split` turns a config into the static settings (shapes,
+loop lengths) and the sweepable `DDPGHParams` (array leaves).
+"""
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import jax.numpy as jnp
+
+from jaxrl_hb.agents.ddpg import DDPGHParams
+
+ALGOS = ("ddpg",)
+ENVS = ("hopper",)
+
+
+class ConfigError(ValueError):
+    """Bad user input; its message is one line naming the field, value and what is allowed."""
+
+
+def _f(default, help: str, **kw):
+    return field(default=default, metadata={"help": help, **kw})
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    algo: str = _f("ddpg", f"algorithm, one of {ALGOS}")
+    env: str = _f("hopper", f"environment, one of {ENVS}")
+    preset: str = _f("default", "hyperparameter preset: 'default' (tuned) or 'paper' (Table II)")
+    total_steps: int = _f(150_000, "env steps to train for, summed over parallel envs")
+    seed: int = _f(0, "PRNG seed of the run (network init, noise, env resets)")
+    out: str = _f("", "run directory (default: runs/<algo>-<env>-<preset>-seed<seed>)")
+    force: bool = _f(False, "overwrite an existing run directory")
+    # -- learning hyperparameters (sweepable leaves) ---------------------------------
+    gamma: float = _f(0.99, "discount factor, in (0, 1]")
+    tau: float = _f(0.005, "soft target update rate, in (0, 1]")
+    actor_lr: float = _f(3e-4, "actor Adam learning rate, > 0")
+    critic_lr: float = _f(3e-4, "critic Adam learning rate, > 0")
+    exploration_noise: float = _f(0.1, "std of Gaussian action noise (action units), >= 0")
+    learning_starts: int = _f(10_000, "env steps of uniform random actions before learning")
+    # -- static settings (shapes and loop lengths) -----------------------------------
+    batch_size: int = _f(256, "minibatch size per gradient update")
+    memory_size: int = _f(1_000_000, "replay memory capacity, in transitions")
+    actor_hidden: tuple = _f((256, 256), "actor hidden layer widths, comma separated")
+    critic_hidden: tuple = _f((256, 256), "critic hidden layer widths, comma separated")
+    critic_layer_norm: bool = _f(True, "LayerNorm in the critic's hidden layers")
+    num_envs: int = _f(16, "parallel MJX envs stepped together")
+    update_ratio: float = _f(1.0, "gradient updates per env step (updates per vector step / num_envs)")
+    physics: str = _f("rk4-4iter", "MJX solver settings: v5 | rk4-4iter | euler-4iter (see README)")
+    steps_per_chunk: int = _f(250, "vector env steps per jitted chunk (host logs in between)")
+    eval_episodes: int = _f(10, "greedy episodes in the final evaluation")
+    checkpoint_every: int = _f(20, "save an orbax checkpoint every N chunks (and at the end)")
+
+    @property
+    def updates_per_step(self) -> int:
+        return int(round(self.update_ratio * self.num_envs))
+
+    @property
+    def num_chunks(self) -> int:
+        steps_per_chunk_env = self.steps_per_chunk * self.num_envs
+        return -(-self.total_steps // steps_per_chunk_env)
+
+
+PRESETS = {
+    # Tuned to learn Hopper well (README explains each choice).
+    "default": {},
+    # The paper's Table II: lr 1e-3, gamma 0.99, tau 0.001, memory 200k, batch 32; one
+    # hidden layer per network, the critic's larger (our reading of its Fig. 10).
+    "paper": dict(
+        actor_lr=1e-3,
+        critic_lr=1e-3,
+        gamma=0.99,
+        tau=0.001,
+        memory_size=200_000,
+        batch_size=32,
+        actor_hidden=(256,),
+        critic_hidden=(512,),
+        critic_layer_norm=False,
+    ),
+}
+
+
+def from_preset(preset: str, **overrides) -> RunConfig:
+    """A config from a preset with user overrides on top (overrides win)."""
+    if preset not in PRESETS:
+        raise ConfigError(f"preset={preset!r} is not one of {sorted(PRESETS)}")
+    return RunConfig(**{**PRESETS[preset], **overrides, "preset": preset})
+
+
+def validate(config: RunConfig) -> RunConfig:
+    """Raise ConfigError naming the first bad field; return the config unchanged if fine."""
+    from jaxrl_hb.envs.hopper import PHYSICS
+
+    def bad(name, allowed):
+        value = getattr(config, name)
+        raise ConfigError(f"{name.replace('_', '-')}={value!r} is invalid: must be {allowed}")
+
+    if config.algo not in ALGOS:
+        bad("algo", f"one of {ALGOS}")
+    if config.env not in ENVS:
+        bad("env", f"one of {ENVS}")
+    if config.preset not in PRESETS:
+        bad("preset", f"one of {sorted(PRESETS)}")
+    if config.physics not in PHYSICS:
+        bad("physics", f"one of {sorted(PHYSICS)}")
+    for name in ("total_steps", "batch_size", "memory_size", "num_envs", "steps_per_chunk",
+                 "eval_episodes", "checkpoint_every"):
+        if getattr(config, name) < 1:
+            bad(name, "a positive integer")
+    if config.seed < 0:
+        bad("seed", "a non-negative integer")
+    if not 0.0 < config.gamma <= 1.0:
+        bad("gamma", "in (0, 1]")
+    if not 0.0 < config.tau <= 1.0:
+        bad("tau", "in (0, 1]")
+    for name in ("actor_lr", "critic_lr"):
+        if not getattr(config, name) > 0:
+            bad(name, "> 0")
+    if not config.exploration_noise >= 0:
+        bad("exploration_noise", ">= 0")
+    for name in ("actor_hidden", "critic_hidden"):
+        widths = getattr(config, name)
+        if len(widths) == 0 or any(w < 1 for w in widths):
+            bad(name, "one or more positive widths, e.g. 256,256")
+    if config.batch_size > config.memory_size:
+        bad("batch_size", f"<= memory-size ({config.memory_size})")
+    if config.num_envs > config.memory_size:
+        bad("num_envs", f"<= memory-size ({config.memory_size})")
+    if config.learning_starts < config.batch_size:
+        bad("learning_starts", f">= batch-size ({config.batch_size}) so the first batch is full")
+    if config.update_ratio <= 0 or config.updates_per_step < 1:
+        bad("update_ratio", f"> 0 with update-ratio * num-envs >= 1 (num-envs={config.num_envs})")
+    return config
+
+
+def to_hparams(config: RunConfig) -> DDPGHParams:
+    """The sweepable part of a config as float32/int32 array leaves."""
+    return DDPGHParams(
+        gamma=jnp.float32(config.gamma),
+        tau=jnp.float32(config.tau),
+        actor_lr=jnp.float32(config.actor_lr),
+        critic_lr=jnp.float32(config.critic_lr),
+        exploration_noise=jnp.float32(config.exploration_noise),
+        learning_starts=jnp.int32(config.learning_starts),
+    )
+
+
+def to_json_dict(config: RunConfig) -> dict:
+    return dataclasses.asdict(config)
+
+
+def from_json_dict(data: dict) -> RunConfig:
+    known = {f.name: f for f in dataclasses.fields(RunConfig)}
+    unknown = sorted(set(data) - set(known))
+    if unknown:
+        raise ConfigError(f"config.json has unknown fields {unknown}")
+    values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+    return RunConfig(**values)

@@ -1,0 +1,1 @@
+"""Environments: the functional protocol, Hopper on MJX, and probe envs for tests."""

@@ -1,0 +1,23 @@
+"""Shared pytrees and aliases used across envs, buffers, agents and the training loop."""
+
+from typing import Any
+
+import chex
+from flax import struct
+
+PyTree = Any
+
+
+@struct.dataclass
+class Transition:
+    """One environment step as stored in replay.
+
+    Leading axes are whatever the caller batches over: `[envs]` when written by the
+    loop, `[batch]` when sampled.
+    """
+
+    obs: chex.Array  # [..., obs_dim] float32
+    action: chex.Array  # [..., action_dim] float32
+    reward: chex.Array  # [...] float32
+    next_obs: chex.Array  # [..., obs_dim] float32: the true next obs, before any auto-reset
+    terminated: chex.Array  # [...] bool: True only at a real terminal (no bootstrap)

@@ -53,6 +53,7 @@ class RunConfig:
     physics: str = _f("rk4-4iter", "MJX solver settings: v5 | rk4-4iter | euler-4iter (see README)")
     steps_per_chunk: int = _f(250, "vector env steps per jitted chunk (host logs in between)")
     eval_episodes: int = _f(10, "greedy episodes in the final evaluation")
+    eval_every: int = _f(0, "also run the greedy evaluation every N chunks (0: only at the end)")
     checkpoint_every: int = _f(20, "save an orbax checkpoint every N chunks (and at the end)")
 
     @property
@@ -111,6 +112,8 @@ def validate(config: RunConfig) -> RunConfig:
                  "eval_episodes", "checkpoint_every"):
         if getattr(config, name) < 1:
             bad(name, "a positive integer")
+    if config.eval_every < 0:
+        bad("eval_every", "0 (off) or a positive number of chunks")
     if config.seed < 0:
         bad("seed", "a non-negative integer")
     if not 0.0 < config.gamma <= 1.0:

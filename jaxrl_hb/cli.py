@@ -1,0 +1,59 @@
+"""argparse generated from `RunConfig`: every field becomes a documented flag.
+
+Flags default to None so the preset knows which values the user set explicitly.
+Parse errors print one line (`error: ...`) and exit 2.
+"""
+
+import argparse
+import dataclasses
+import sys
+
+from jaxrl_hb.config import PRESETS, ConfigError, RunConfig, from_preset
+
+
+class OneLineParser(argparse.ArgumentParser):
+    def error(self, message):
+        print(f"error: {message}", file=sys.stderr)
+        sys.exit(2)
+
+
+def _widths(text: str) -> tuple:
+    try:
+        return tuple(int(w) for w in text.split(",") if w.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not comma-separated integers") from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = OneLineParser(
+        prog="python -m jaxrl_hb.run",
+        description="Train DDPG on Hopper (MJX) as one jitted program. Values not given "
+        f"come from --preset ({', '.join(PRESETS)}); shown defaults are the 'default' preset's.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    defaults = RunConfig()
+    for f in dataclasses.fields(RunConfig):
+        flag = "--" + f.name.replace("_", "-")
+        default = getattr(defaults, f.name)
+        help_text = f"{f.metadata['help']} (default: {default})"
+        if f.type is bool or isinstance(default, bool):
+            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=None,
+                                help=help_text)
+        elif isinstance(default, tuple):
+            parser.add_argument(flag, type=_widths, default=None, metavar="W,W", help=help_text)
+        else:
+            parser.add_argument(flag, type=type(default), default=None, help=help_text)
+    # ArgumentDefaultsHelpFormatter would print "(default: None)"; ours says the real one.
+    parser.formatter_class = argparse.HelpFormatter
+    return parser
+
+
+def parse_config(argv=None) -> RunConfig:
+    """Parse argv into a RunConfig (preset first, explicit flags on top)."""
+    args = vars(build_parser().parse_args(argv))
+    preset = args.pop("preset") or "default"
+    overrides = {k: v for k, v in args.items() if v is not None}
+    return from_preset(preset, **overrides)
+
+
+__all__ = ["ConfigError", "build_parser", "parse_config"]

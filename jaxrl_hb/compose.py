@@ -1,0 +1,70 @@
+"""Composition: pick the env, agent and buffer a config names and wire them to the loop.
+
+The one place that knows concrete classes; `train.py` sees only the protocols.
+"""
+
+from typing import NamedTuple
+
+import jax.numpy as jnp
+
+from jaxrl_hb.agents import Agent
+from jaxrl_hb.agents.ddpg import make_ddpg
+from jaxrl_hb.buffers import ReplayBuffer, buffer_nbytes, make_uniform_buffer
+from jaxrl_hb.config import RunConfig, to_hparams
+from jaxrl_hb.envs.hopper import HopperMJX
+from jaxrl_hb.train import Trainer, make_evaluate, make_train
+from jaxrl_hb.types import Transition
+
+
+class Components(NamedTuple):
+    env: HopperMJX
+    eval_env: HopperMJX
+    agent: Agent
+    buffer: ReplayBuffer
+    trainer: Trainer
+    evaluate: callable
+    hparams: object
+
+
+def example_transition(obs_dim: int, action_dim: int) -> Transition:
+    """One float32 transition (no leading axis): the replay layout for MLP agents."""
+    return Transition(
+        obs=jnp.zeros((obs_dim,), jnp.float32),
+        action=jnp.zeros((action_dim,), jnp.float32),
+        reward=jnp.zeros((), jnp.float32),
+        next_obs=jnp.zeros((obs_dim,), jnp.float32),
+        terminated=jnp.zeros((), bool),
+    )
+
+
+def replay_nbytes(config: RunConfig) -> int:
+    """Replay memory the config will allocate (Hopper: obs 11, action 3)."""
+    return buffer_nbytes(config.memory_size, example_transition(11, 3))
+
+
+def build(config: RunConfig) -> Components:
+    env = HopperMJX(num_envs=config.num_envs, physics=config.physics)
+    eval_env = HopperMJX(num_envs=config.eval_episodes, physics=config.physics)
+    agent = make_ddpg(
+        env.obs_dim,
+        env.action_dim,
+        config.actor_hidden,
+        config.critic_hidden,
+        config.critic_layer_norm,
+    )
+    buffer = make_uniform_buffer(
+        config.memory_size,
+        config.batch_size,
+        config.num_envs,
+        example_transition(env.obs_dim, env.action_dim),
+    )
+    trainer = make_train(env, agent, buffer, config.steps_per_chunk, config.updates_per_step)
+    return Components(
+        env=env,
+        eval_env=eval_env,
+        agent=agent,
+        buffer=buffer,
+        trainer=trainer,
+        evaluate=make_evaluate(eval_env, agent),
+        hparams=to_hparams(config),
+    )

@@ -1,0 +1,102 @@
+"""Metric sinks: a JSONL file (one record per chunk) and a one-line progress report."""
+
+import json
+import math
+import os
+import sys
+import time
+
+
+def chunk_record(metrics) -> dict:
+    """Flatten a (single-lane) ChunkMetrics into a JSON-ready dict of floats/ints/None."""
+
+    def clean(x):
+        x = float(x)
+        return None if math.isnan(x) else x
+
+    record = {
+        "env_step": int(metrics.env_steps),
+        "episodes": int(metrics.episodes),
+        "episode_return": clean(metrics.episode_return),
+        "episode_length": clean(metrics.episode_length),
+        "updates": int(metrics.updates),
+    }
+    record.update({name: clean(value) for name, value in metrics.agent.items()})
+    return record
+
+
+class JsonlWriter:
+    """Appends one JSON object per line and flushes, so a killed run keeps what it logged."""
+
+    def __init__(self, path: str):
+        self.path = path
+        self._file = open(path, "a", buffering=1)
+
+    def write(self, record: dict) -> None:
+        self._file.write(json.dumps(record) + "\n")
+        self._file.flush()
+        os.fsync(self._file.fileno())
+
+    def close(self) -> None:
+        self._file.close()
+
+
+def read_jsonl(path: str) -> list[dict]:
+    with open(path) as f:
+        return [json.loads(line) for line in f if line.strip()]
+
+
+def format_duration(seconds: float) -> str:
+    seconds = max(0, int(seconds))
+    hours, rem = divmod(seconds, 3600)
+    minutes, secs = divmod(rem, 60)
+    return f"{hours}h{minutes:02d}m{secs:02d}s" if hours else f"{minutes}m{secs:02d}s"
+
+
+class Progress:
+    """Prints `step a/b (p%) | steps/s | updates/s | recent return | ETA` once per chunk.
+
+    Rates are over the chunks since the first one, so compilation is not counted.
+    """
+
+    def __init__(self, total_steps: int, label: str, stream=sys.stderr, window: int = 10):
+        self.total_steps = total_steps
+        self.label = label
+        self.stream = stream
+        self.window = window
+        self._recent_returns: list[float] = []
+        self._start = None  # (time, env_step, updates) after the first (compiling) chunk
+        self._updates = 0
+
+    def say(self, message: str) -> None:
+        print(f"[{self.label}] {message}", file=self.stream, flush=True)
+
+    def update(self, record: dict) -> str:
+        now = time.perf_counter()
+        self._updates += record["updates"]
+        if record["episode_return"] is not None:
+            self._recent_returns = (self._recent_returns + [record["episode_return"]])[
+                -self.window :
+            ]
+        step = record["env_step"]
+        if self._start is None:
+            self._start = (now, step, self._updates)
+            rate_text, eta_text = "measuring", "?"
+        else:
+            elapsed = max(now - self._start[0], 1e-9)
+            steps_per_s = (step - self._start[1]) / elapsed
+            updates_per_s = (self._updates - self._start[2]) / elapsed
+            eta = (self.total_steps - step) / max(steps_per_s, 1e-9)
+            rate_text = f"{steps_per_s:,.0f} steps/s | {updates_per_s:,.0f} updates/s"
+            eta_text = format_duration(eta)
+        recent = (
+            f"{sum(self._recent_returns) / len(self._recent_returns):.1f}"
+            if self._recent_returns
+            else "-"
+        )
+        line = (
+            f"step {step:,}/{self.total_steps:,} ({100 * step / self.total_steps:.0f}%) | "
+            f"{rate_text} | return {recent} | ETA {eta_text}"
+        )
+        self.say(line)
+        return line

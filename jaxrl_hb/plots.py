@@ -1,0 +1,49 @@
+"""PNG curves of a run's metrics (matplotlib, headless)."""
+
+import os
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+def _series(records: list[dict], key: str):
+    points = [(r["env_step"], r[key]) for r in records if r.get(key) is not None]
+    return [p[0] for p in points], [p[1] for p in points]
+
+
+def plot_run(records: list[dict], plots_dir: str, title: str) -> list[str]:
+    """Write returns.png and losses.png from metrics.jsonl records; return their paths."""
+    os.makedirs(plots_dir, exist_ok=True)
+    paths = []
+
+    fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
+    ax.plot(*_series(records, "episode_return"), label="episode return (training)")
+    if any(r.get("eval_return") is not None for r in records):
+        ax.plot(*_series(records, "eval_return"), "o-", label="greedy return (eval)")
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("return")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    paths.append(os.path.join(plots_dir, "returns.png"))
+    fig.tight_layout()
+    fig.savefig(paths[-1])
+    plt.close(fig)
+
+    loss_keys = [k for k in ("critic_loss", "actor_loss", "q_mean", "loss") if any(
+        r.get(k) is not None for r in records)]
+    fig, axes = plt.subplots(1, max(len(loss_keys), 1), figsize=(4 * max(len(loss_keys), 1), 3.5),
+                             dpi=100, squeeze=False)
+    for ax, key in zip(axes[0], loss_keys):
+        ax.plot(*_series(records, key))
+        ax.set_xlabel("env steps")
+        ax.set_ylabel(key.replace("_", " "))
+        ax.grid(alpha=0.3)
+    fig.suptitle(title)
+    paths.append(os.path.join(plots_dir, "losses.png"))
+    fig.tight_layout()
+    fig.savefig(paths[-1])
+    plt.close(fig)
+    return paths

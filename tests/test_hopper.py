@@ -9,8 +9,10 @@ import pytest
 from jaxrl_hb.envs.hopper import PHYSICS, HopperMJX, is_healthy, observation
 
 STEPS = 150  # the reference episode below lasts 340 steps, so all 150 are in contact play
-OBS_TOL = {"v5": 2e-3, "rk4-4iter": 2e-3}  # float32 MJX vs float64 MuJoCo, chaotic dynamics
-REWARD_TOL = 2e-2  # reward holds a velocity, (x' - x) / 0.008, so it amplifies qpos error
+# float32 MJX vs float64 MuJoCo over 150 steps: both settings measured 1.4e-5 (obs) and
+# 1.5e-6 (reward); the bounds leave room for other CPUs' float rounding.
+OBS_TOL = {"v5": 1e-4, "rk4-4iter": 1e-4}
+REWARD_TOL = 1e-4
 
 
 def _reference_rollout(steps):

@@ -1,0 +1,68 @@
+"""DDPG pieces and the whole loop on probe envs with known answers."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from helpers import probe_hparams, probe_trainer
+from jaxrl_hb.agents.ddpg import soft_update, td_target
+from jaxrl_hb.types import Transition
+
+
+def _train(trainer, hparams, chunks, seed=0):
+    run_chunk = jax.jit(trainer.run_chunk)
+    state = jax.jit(trainer.init)(jax.random.key(seed), hparams)
+    for _ in range(chunks):
+        state, metrics = run_chunk(state, hparams)
+    return state, metrics
+
+
+def test_td_target_cuts_only_at_termination():
+    batch = Transition(obs=None, action=None, next_obs=None,
+                       reward=jnp.array([1.0, 1.0]), terminated=jnp.array([False, True]))
+    np.testing.assert_allclose(td_target(batch, jnp.array([10.0, 10.0]), 0.9), [10.0, 1.0])
+
+
+def test_soft_update_is_polyak_average():
+    out = soft_update({"w": jnp.array([0.0, 10.0])}, {"w": jnp.array([1.0, 0.0])}, 0.1)
+    np.testing.assert_allclose(out["w"], [0.1, 9.0], rtol=1e-6)
+
+
+def test_critic_converges_to_r_over_one_minus_gamma():
+    """Constant reward 1, never terminated, truncated every 20 steps: Q = 1 / (1 - 0.9) = 10.
+
+    Truncation must bootstrap: treating it as terminal would pull Q well below 10.
+    """
+    env, agent, trainer = probe_trainer(penalty=0.0)
+    hparams = probe_hparams()
+    state, metrics = _train(trainer, hparams, chunks=30)  # 3000 env steps, 3000 updates
+    obs = jax.random.normal(jax.random.key(1), (256, env.obs_dim))
+    actions = jax.random.uniform(jax.random.key(2), (256, 1), minval=-1, maxval=1)
+    from jaxrl_hb.networks import Critic
+
+    q = Critic((32, 32)).apply(state.agent.critic_params, obs, actions)
+    np.testing.assert_allclose(float(jnp.mean(q)), 10.0, rtol=0.05)
+    assert float(jnp.std(q)) < 0.5
+    assert float(metrics.episode_return) == 20.0  # 20 steps of reward 1
+
+
+def test_actor_finds_the_best_action_and_q_its_value():
+    """Reward 1 - 2 |a - 0.5|^2: the policy must move to a = 0.5, and Q(s, mu(s)) to 10."""
+    env, agent, trainer = probe_trainer(penalty=2.0)
+    state, metrics = _train(trainer, probe_hparams(), chunks=40)
+    obs = jax.random.normal(jax.random.key(1), (256, env.obs_dim))
+    action = agent.greedy(state.agent, obs)
+    np.testing.assert_allclose(float(jnp.mean(action)), 0.5, atol=0.05)
+    assert float(jnp.max(jnp.abs(action - 0.5))) < 0.15  # started near 0 for every obs
+    np.testing.assert_allclose(float(metrics.agent["q_mean"]), 10.0, rtol=0.1)
+
+
+def test_random_actions_before_learning_starts_then_policy_plus_noise():
+    env, agent, trainer = probe_trainer()
+    hparams = probe_hparams(exploration_noise=0.0)
+    params = agent.init(jax.random.key(0), hparams)
+    obs = jnp.zeros((512, env.obs_dim))
+    early = agent.act(params, obs, jax.random.key(1), hparams, 0)
+    late = agent.act(params, obs, jax.random.key(1), hparams, 64)
+    assert float(jnp.std(early)) > 0.5  # uniform on [-1, 1] has std 0.58
+    np.testing.assert_allclose(late, agent.greedy(params, obs))  # noise 0: exactly mu(s)

@@ -1,0 +1,76 @@
+"""The chunked loop: compiles once, seeds matter, same seed is bit-identical, lanes vmap."""
+
+import chex
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from helpers import probe_hparams, probe_trainer
+
+
+def _leaves_equal(a, b) -> bool:
+    return all(bool(jnp.array_equal(x, y)) for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)))
+
+
+def _run(trainer, hparams, seed, chunks):
+    run_chunk = jax.jit(trainer.run_chunk)
+    state = trainer.init(jax.random.key(seed), hparams)
+    history = []
+    for _ in range(chunks):
+        state, metrics = run_chunk(state, hparams)
+        history.append(metrics)
+    return state, history
+
+
+def test_run_chunk_traces_once_across_chunks():
+    _, _, trainer = probe_trainer()
+    run_chunk = jax.jit(chex.assert_max_traces(trainer.run_chunk, n=1))
+    hparams = probe_hparams()
+    state = trainer.init(jax.random.key(0), hparams)
+    for chunk in range(4):
+        # new hparam values are new array leaves, not new static args: still no retrace
+        state, metrics = run_chunk(state, probe_hparams(gamma=0.9 - 0.01 * chunk))
+    assert int(metrics.env_steps) == 4 * 25 * 4
+
+
+def test_chunk_metrics_count_steps_episodes_and_updates():
+    _, _, trainer = probe_trainer(num_envs=4, steps_per_chunk=25, updates_per_step=4)
+    _, history = _run(trainer, probe_hparams(learning_starts=64), seed=0, chunks=2)
+    first, second = history
+    assert int(first.env_steps) == 100 and int(second.env_steps) == 200
+    assert int(first.episodes) == 4 * 1  # 25 steps per chunk, episodes of 20 steps
+    # updates begin once 64 env steps are in: vector steps 16..25 of the first chunk
+    assert int(first.updates) == (25 - 15) * 4
+    assert int(second.updates) == 25 * 4
+    assert float(first.episode_length) == 20.0
+
+
+def test_two_seeds_differ_and_one_seed_twice_is_bit_identical():
+    _, _, trainer = probe_trainer()
+    hparams = probe_hparams()
+    a, hist_a = _run(trainer, hparams, seed=1, chunks=3)
+    b, hist_b = _run(trainer, hparams, seed=1, chunks=3)
+    c, _ = _run(trainer, hparams, seed=2, chunks=3)
+    assert _leaves_equal(a.agent, b.agent)
+    assert _leaves_equal(hist_a, hist_b)
+    assert not _leaves_equal(a.agent.actor_params, c.agent.actor_params)
+    assert not _leaves_equal(a.agent.critic_params, c.agent.critic_params)
+
+
+def test_vmapped_lanes_equal_single_runs():
+    """Hyperparameters are array leaves: a vmapped pair of lanes is two independent runs."""
+    _, _, trainer = probe_trainer()
+    lane_hparams = [probe_hparams(gamma=0.9), probe_hparams(gamma=0.5, critic_lr=3e-3)]
+    stacked = jax.tree.map(lambda *x: jnp.stack(x), *lane_hparams)
+    keys = jnp.stack([jax.random.key(7), jax.random.key(8)])
+    state = jax.vmap(trainer.init)(keys, stacked)
+    run_lanes = jax.jit(jax.vmap(trainer.run_chunk))
+    for _ in range(2):
+        state, metrics = run_lanes(state, stacked)
+    for lane, (seed, hparams) in enumerate(zip([7, 8], lane_hparams)):
+        single, history = _run(trainer, hparams, seed=seed, chunks=2)
+        lane_state = jax.tree.map(lambda x: x[lane], state)
+        for x, y in zip(jax.tree.leaves(lane_state.agent), jax.tree.leaves(single.agent)):
+            np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(metrics.agent["q_mean"][lane], history[-1].agent["q_mean"],
+                                   rtol=1e-5)

@@ -42,8 +42,9 @@ def summarize(seeds, total_steps) -> dict:
             "last_periodic_eval": evals[-1] if evals else None,
             "eval_curve": evals,
         }
-    finals = [v["final_greedy_return"] for v in per_seed.values()
-              if v["final_greedy_return"] is not None]
+    finals = [
+        v["final_greedy_return"] for v in per_seed.values() if v["final_greedy_return"] is not None
+    ]
     summary = {
         "command": " ".join(sys.argv),
         "total_steps": total_steps,
@@ -53,13 +54,17 @@ def summarize(seeds, total_steps) -> dict:
         "final_std": float(np.std(finals)) if finals else None,
     }
     for seed, v in per_seed.items():
-        print(f"seed {seed}: reached {v['env_steps_reached']:,} steps in "
-              f"{v['wall_time_s'] / 60:.0f} min; final greedy {v['final_greedy_return']}; "
-              f"last periodic eval {v['last_periodic_eval']}")
+        print(
+            f"seed {seed}: reached {v['env_steps_reached']:,} steps in "
+            f"{v['wall_time_s'] / 60:.0f} min; final greedy {v['final_greedy_return']}; "
+            f"last periodic eval {v['last_periodic_eval']}"
+        )
     if finals:
-        print(f"final greedy return over {len(finals)} seeds: "
-              f"{summary['final_mean']:.0f} +- {summary['final_std']:.0f} "
-              "(anchor: CleanRL JAX DDPG 1208 +- 659 at 1M steps)")
+        print(
+            f"final greedy return over {len(finals)} seeds: "
+            f"{summary['final_mean']:.0f} +- {summary['final_std']:.0f} "
+            "(anchor: CleanRL JAX DDPG 1208 +- 659 at 1M steps)"
+        )
     with open(os.path.join("benchmarks", "results", "learning_ddpg.json"), "w") as f:
         json.dump(summary, f, indent=2)
     return summary
@@ -75,9 +80,24 @@ def main():
     if not args.summarize:
         procs = []
         for seed in args.seeds:
-            cmd = [sys.executable, "-m", "jaxrl_hb.run", "--algo", "ddpg", "--env", "hopper",
-                   "--seed", str(seed), "--total-steps", str(args.total_steps),
-                   "--eval-every", str(args.eval_every), "--out", run_dir(seed), *extra]
+            cmd = [
+                sys.executable,
+                "-m",
+                "jaxrl_hb.run",
+                "--algo",
+                "ddpg",
+                "--env",
+                "hopper",
+                "--seed",
+                str(seed),
+                "--total-steps",
+                str(args.total_steps),
+                "--eval-every",
+                str(args.eval_every),
+                "--out",
+                run_dir(seed),
+                *extra,
+            ]
             log = open(run_dir(seed) + ".log", "w")
             procs.append(subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT))
         for p in procs:

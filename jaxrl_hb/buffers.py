@@ -6,7 +6,8 @@ live capacity is a leaf of the state (<= the allocated `max_capacity`), so lanes
 vmapped sweep can each wrap at their own memory size.
 """
 
-from typing import Callable, NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple
 
 import chex
 import jax
@@ -47,9 +48,7 @@ def make_uniform_buffer(
     _check_positive("batch_size", batch_size)
     _check_positive("add_batch_size", add_batch_size)
     if batch_size > max_capacity:
-        raise ValueError(
-            f"batch_size={batch_size} is larger than the replay memory {max_capacity}"
-        )
+        raise ValueError(f"batch_size={batch_size} is larger than the replay memory {max_capacity}")
     if add_batch_size > max_capacity:
         raise ValueError(
             f"add_batch_size={add_batch_size} is larger than the replay memory {max_capacity}"
@@ -88,6 +87,4 @@ def make_uniform_buffer(
 def buffer_nbytes(max_capacity: int, example: PyTree) -> int:
     """Bytes the buffer's arrays will take, computed before anything is allocated."""
     leaves = jax.tree.leaves(example)
-    return sum(
-        max_capacity * int(jnp.size(x)) * jnp.asarray(x).dtype.itemsize for x in leaves
-    )
+    return sum(max_capacity * int(jnp.size(x)) * jnp.asarray(x).dtype.itemsize for x in leaves)

@@ -37,8 +37,9 @@ def build_parser() -> argparse.ArgumentParser:
         default = getattr(defaults, f.name)
         help_text = f"{f.metadata['help']} (default: {default})"
         if f.type is bool or isinstance(default, bool):
-            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=None,
-                                help=help_text)
+            parser.add_argument(
+                flag, action=argparse.BooleanOptionalAction, default=None, help=help_text
+            )
         elif isinstance(default, tuple):
             parser.add_argument(flag, type=_widths, default=None, metavar="W,W", help=help_text)
         else:

@@ -49,7 +49,9 @@ class RunConfig:
     critic_hidden: tuple = _f((256, 256), "critic hidden layer widths, comma separated")
     critic_layer_norm: bool = _f(True, "LayerNorm in the critic's hidden layers")
     num_envs: int = _f(16, "parallel MJX envs stepped together")
-    update_ratio: float = _f(1.0, "gradient updates per env step (updates per vector step / num_envs)")
+    update_ratio: float = _f(
+        1.0, "gradient updates per env step (updates per vector step / num_envs)"
+    )
     physics: str = _f("rk4-4iter", "MJX solver settings: v5 | rk4-4iter | euler-4iter (see README)")
     steps_per_chunk: int = _f(250, "vector env steps per jitted chunk (host logs in between)")
     eval_episodes: int = _f(10, "greedy episodes in the final evaluation")
@@ -108,8 +110,15 @@ def validate(config: RunConfig) -> RunConfig:
         bad("preset", f"one of {sorted(PRESETS)}")
     if config.physics not in PHYSICS:
         bad("physics", f"one of {sorted(PHYSICS)}")
-    for name in ("total_steps", "batch_size", "memory_size", "num_envs", "steps_per_chunk",
-                 "eval_episodes", "checkpoint_every"):
+    for name in (
+        "total_steps",
+        "batch_size",
+        "memory_size",
+        "num_envs",
+        "steps_per_chunk",
+        "eval_episodes",
+        "checkpoint_every",
+    ):
         if getattr(config, name) < 1:
             bad(name, "a positive integer")
     if config.eval_every < 0:

@@ -1,6 +1,6 @@
 """Flax modules: MLP actor and critic for continuous control."""
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import flax.linen as nn
 import jax.numpy as jnp

@@ -32,10 +32,14 @@ def plot_run(records: list[dict], plots_dir: str, title: str) -> list[str]:
     fig.savefig(paths[-1])
     plt.close(fig)
 
-    loss_keys = [k for k in ("critic_loss", "actor_loss", "q_mean", "loss") if any(
-        r.get(k) is not None for r in records)]
-    fig, axes = plt.subplots(1, max(len(loss_keys), 1), figsize=(4 * max(len(loss_keys), 1), 3.5),
-                             dpi=100, squeeze=False)
+    loss_keys = [
+        k
+        for k in ("critic_loss", "actor_loss", "q_mean", "loss")
+        if any(r.get(k) is not None for r in records)
+    ]
+    fig, axes = plt.subplots(
+        1, max(len(loss_keys), 1), figsize=(4 * max(len(loss_keys), 1), 3.5), dpi=100, squeeze=False
+    )
     for ax, key in zip(axes[0], loss_keys):
         ax.plot(*_series(records, key))
         ax.set_xlabel("env steps")

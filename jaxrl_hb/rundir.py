@@ -31,8 +31,7 @@ def check_out(path: str, force: bool) -> None:
         return
     if not is_run_dir(path):
         raise ConfigError(
-            f"out={path!r} exists and is not a run directory (no {CONFIG_FILE}): "
-            "choose a new path"
+            f"out={path!r} exists and is not a run directory (no {CONFIG_FILE}): choose a new path"
         )
     if not force:
         raise ConfigError(

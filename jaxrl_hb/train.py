@@ -9,7 +9,8 @@ does `updates_per_step` gradient updates. Python regains control between chunks 
 logging and checkpoints; chunk shapes never change, so `run_chunk` compiles once.
 """
 
-from typing import Callable, NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple
 
 import chex
 import jax

@@ -10,20 +10,30 @@ from jaxrl_hb.train import make_train
 
 
 def probe_hparams(**overrides) -> DDPGHParams:
-    values = dict(gamma=0.9, tau=0.05, actor_lr=1e-3, critic_lr=1e-3, exploration_noise=0.2,
-                  learning_starts=64)
+    values = dict(
+        gamma=0.9,
+        tau=0.05,
+        actor_lr=1e-3,
+        critic_lr=1e-3,
+        exploration_noise=0.2,
+        learning_starts=64,
+    )
     values.update(overrides)
     return DDPGHParams(
-        **{k: jnp.asarray(v, jnp.int32 if k == "learning_starts" else jnp.float32)
-           for k, v in values.items()}
+        **{
+            k: jnp.asarray(v, jnp.int32 if k == "learning_starts" else jnp.float32)
+            for k, v in values.items()
+        }
     )
 
 
-def probe_trainer(penalty=0.0, num_envs=4, steps_per_chunk=25, updates_per_step=4,
-                  memory=2048, batch=32):
+def probe_trainer(
+    penalty=0.0, num_envs=4, steps_per_chunk=25, updates_per_step=4, memory=2048, batch=32
+):
     env = ConstantRewardProbe(num_envs=num_envs, penalty=penalty)
     agent = make_ddpg(env.obs_dim, env.action_dim, (32,), (32, 32))
-    buffer = make_uniform_buffer(memory, batch, num_envs,
-                                 example_transition(env.obs_dim, env.action_dim))
+    buffer = make_uniform_buffer(
+        memory, batch, num_envs, example_transition(env.obs_dim, env.action_dim)
+    )
     trainer = make_train(env, agent, buffer, steps_per_chunk, updates_per_step)
     return env, agent, trainer

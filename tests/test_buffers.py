@@ -48,7 +48,9 @@ def test_wraparound_matches_reference_ring():
 
 
 def test_samples_only_filled_slots():
-    buf = make_uniform_buffer(max_capacity=1000, batch_size=512, add_batch_size=4, example=_example())
+    buf = make_uniform_buffer(
+        max_capacity=1000, batch_size=512, add_batch_size=4, example=_example()
+    )
     state = buf.add(buf.add(buf.init(), _items(1, 4)), _items(5, 4))  # ids 1..8 filled
     batch = jax.jit(buf.sample)(state, jax.random.key(0))
     ids = np.asarray(batch["i"])

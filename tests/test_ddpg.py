@@ -3,8 +3,8 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
-
 from helpers import probe_hparams, probe_trainer
+
 from jaxrl_hb.agents.ddpg import soft_update, td_target
 from jaxrl_hb.types import Transition
 
@@ -18,8 +18,13 @@ def _train(trainer, hparams, chunks, seed=0):
 
 
 def test_td_target_cuts_only_at_termination():
-    batch = Transition(obs=None, action=None, next_obs=None,
-                       reward=jnp.array([1.0, 1.0]), terminated=jnp.array([False, True]))
+    batch = Transition(
+        obs=None,
+        action=None,
+        next_obs=None,
+        reward=jnp.array([1.0, 1.0]),
+        terminated=jnp.array([False, True]),
+    )
     np.testing.assert_allclose(td_target(batch, jnp.array([10.0, 10.0]), 0.9), [10.0, 1.0])
 
 

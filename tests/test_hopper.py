@@ -44,7 +44,8 @@ def test_matches_gymnasium_hopper_v5(reference, physics):
     qpos0, qvel0, actions, ref_obs, ref_rewards = reference
     env = HopperMJX(num_envs=1, physics=physics)
     state = env.reset_from(
-        jnp.asarray(qpos0, jnp.float32)[None], jnp.asarray(qvel0, jnp.float32)[None],
+        jnp.asarray(qpos0, jnp.float32)[None],
+        jnp.asarray(qvel0, jnp.float32)[None],
         jax.random.key(0),
     )
     np.testing.assert_allclose(state.obs[0], observation(qpos0, qvel0), atol=1e-6)
@@ -94,9 +95,11 @@ def test_auto_reset_gives_fresh_random_starts_and_keeps_final_obs():
             # the stored final obs is the fallen state, the new obs a fresh start near init
             fallen = np.asarray(state.final_obs)[done]
             fresh = np.asarray(state.obs)[done]
-            assert np.abs(fresh - np.asarray(observation(env.init_qpos, jnp.zeros(6)))).max() <= 5e-3
+            init_obs = np.asarray(observation(env.init_qpos, jnp.zeros(6)))
+            assert np.abs(fresh - init_obs).max() <= 5e-3
             assert not np.allclose(fallen, fresh)
-            np.testing.assert_array_equal(np.asarray(state.finished_length)[done], prev_len[done] + 1)
+            finished = np.asarray(state.finished_length)[done]
+            np.testing.assert_array_equal(finished, prev_len[done] + 1)
             assert np.all(np.asarray(state.episode_length)[done] == 0)
             seen_resets.extend(fresh.tolist())
     assert len(seen_resets) >= 4

@@ -4,7 +4,6 @@ import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
-
 from helpers import probe_hparams, probe_trainer
 
 
@@ -72,5 +71,6 @@ def test_vmapped_lanes_equal_single_runs():
         lane_state = jax.tree.map(lambda x: x[lane], state)
         for x, y in zip(jax.tree.leaves(lane_state.agent), jax.tree.leaves(single.agent)):
             np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-6)
-        np.testing.assert_allclose(metrics.agent["q_mean"][lane], history[-1].agent["q_mean"],
-                                   rtol=1e-5)
+        np.testing.assert_allclose(
+            metrics.agent["q_mean"][lane], history[-1].agent["q_mean"], rtol=1e-5
+        )

@@ -1,6 +1,7 @@
 """Agents as NamedTuples of pure functions (`init`, `act`, `greedy`, `update`)."""
 
-from typing import Callable, NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple
 
 
 class Agent(NamedTuple):

@@ -5,7 +5,7 @@ Actor: maximise Q(s, mu(s)). Targets follow by Polyak averaging with rate tau.
 Truncated episodes bootstrap (only `terminated` cuts the target).
 """
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import chex
 import jax

@@ -1,0 +1,160 @@
+"""The CLI end to end (subprocess, tiny budget) and its one-line errors on bad input."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from jaxrl_hb.cli import build_parser
+from jaxrl_hb.run import main
+
+TINY = [
+    "--physics",
+    "euler-4iter",
+    "--num-envs",
+    "2",
+    "--steps-per-chunk",
+    "10",
+    "--total-steps",
+    "100",
+    "--learning-starts",
+    "40",
+    "--batch-size",
+    "32",
+    "--memory-size",
+    "1000",
+    "--eval-episodes",
+    "2",
+    "--checkpoint-every",
+    "2",
+    "--actor-hidden",
+    "32",
+    "--critic-hidden",
+    "32",
+]
+
+
+def test_cli_trains_and_fills_the_run_directory(tmp_path):
+    out = tmp_path / "run"
+    cmd = [
+        sys.executable,
+        "-m",
+        "jaxrl_hb.run",
+        "--algo",
+        "ddpg",
+        "--env",
+        "hopper",
+        "--seed",
+        "3",
+        "--gamma",
+        "0.95",
+        "--out",
+        str(out),
+        *TINY,
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "compiling" in proc.stderr
+    assert "steps/s" in proc.stderr and "ETA" in proc.stderr
+
+    config = json.loads((out / "config.json").read_text())
+    assert config["seed"] == 3 and config["gamma"] == 0.95 and config["num_envs"] == 2
+
+    records = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert [r["env_step"] for r in records] == [20, 40, 60, 80, 100]
+    for key in ("episode_return", "episode_length", "critic_loss", "actor_loss", "q_mean"):
+        assert key in records[-1]
+    assert records[0]["critic_loss"] is None  # no updates before learning starts (40 steps)
+    assert records[-1]["critic_loss"] is not None and records[-1]["updates"] == 10 * 2
+
+    assert sorted(os.listdir(out / "checkpoints")) == ["100", "40", "80"]
+    assert sorted(os.listdir(out / "plots")) == ["losses.png", "returns.png"]
+    for png in ("losses.png", "returns.png"):
+        assert (out / "plots" / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+    result = json.loads((out / "eval.json").read_text())
+    assert result["episodes"] == 2 and len(result["returns"]) == 2
+    assert result["return_mean"] == pytest.approx(sum(result["returns"]) / 2, rel=1e-5)
+    assert all(1 <= n <= 1000 for n in result["lengths"])
+
+    # the finished run is never overwritten without --force
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert again.returncode == 2
+    assert "already holds a run" in again.stderr
+    assert (out / "eval.json").exists()
+
+
+BAD_INPUTS = [
+    (["--algo", "ppo"], "algo='ppo'"),
+    (["--env", "walker"], "env='walker'"),
+    (["--preset", "fancy"], "preset='fancy'"),
+    (["--physics", "rk2"], "physics='rk2'"),
+    (["--total-steps", "0"], "total-steps=0"),
+    (["--batch-size", "0"], "batch-size=0"),
+    (["--memory-size", "-5"], "memory-size=-5"),
+    (
+        ["--batch-size", "512", "--memory-size", "256"],
+        "batch-size=512 is invalid: must be <= memory-size",
+    ),
+    (["--num-envs", "0"], "num-envs=0"),
+    (["--gamma", "1.5"], "gamma=1.5"),
+    (["--tau", "0"], "tau=0.0"),
+    (["--actor-lr", "-1"], "actor-lr=-1.0"),
+    (["--exploration-noise", "-0.1"], "exploration-noise=-0.1"),
+    (["--learning-starts", "10"], "learning-starts=10 is invalid: must be >= batch-size"),
+    (["--actor-hidden", "0,256"], "actor-hidden=(0, 256)"),
+    (["--update-ratio", "0"], "update-ratio=0.0"),
+    (["--seed", "-1"], "seed=-1"),
+    (["--total-steps", "abc"], "invalid int value: 'abc'"),
+    (["--critic-hidden", "a,b"], "not comma-separated integers"),
+    (["--no-such-flag"], "unrecognized arguments: --no-such-flag"),
+]
+
+
+@pytest.mark.parametrize("argv, message", BAD_INPUTS)
+def test_bad_input_is_one_line_naming_the_field(argv, message, tmp_path, capsys):
+    out = tmp_path / "never-created"
+    try:
+        code = main([*argv, "--out", str(out)])
+    except SystemExit as exit_:  # argparse-level errors
+        code = exit_.code
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith("error: ") and message in err, err
+    assert not out.exists()  # refused before anything was created
+
+
+def test_existing_directory_that_is_not_a_run_is_refused(tmp_path, capsys):
+    (tmp_path / "notes.txt").write_text("precious")
+    assert main(["--out", str(tmp_path)]) == 2
+    assert "is not a run directory" in capsys.readouterr().err
+    assert (tmp_path / "notes.txt").read_text() == "precious"
+
+
+def test_every_config_field_is_documented_in_help():
+    text = build_parser().format_help()
+    for flag in (
+        "--total-steps",
+        "--seed",
+        "--gamma",
+        "--preset",
+        "--out",
+        "--memory-size",
+        "--physics",
+        "--update-ratio",
+        "--eval-every",
+    ):
+        assert flag in text
+    assert "(default: None)" not in text
+
+
+def test_paper_preset_is_table_ii():
+    from jaxrl_hb.cli import parse_config
+
+    cfg = parse_config(["--preset", "paper"])
+    assert (cfg.actor_lr, cfg.critic_lr, cfg.gamma, cfg.tau) == (1e-3, 1e-3, 0.99, 1e-3)
+    assert (cfg.memory_size, cfg.batch_size) == (200_000, 32)
+    assert parse_config(["--preset", "paper", "--gamma", "0.8"]).gamma == 0.8  # flags win

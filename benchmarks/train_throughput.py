@@ -16,11 +16,11 @@ import jax.numpy as jnp
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
-from common import hardware, median_rate, write_result  # noqa: E402
-
 from jaxrl_hb.compose import build  # noqa: E402
 from jaxrl_hb.config import from_preset, to_hparams, validate  # noqa: E402
 from jaxrl_hb.types import Transition  # noqa: E402
+
+from common import hardware, median_rate, write_result  # noqa: E402
 
 
 def baseline_rate(config, steps: int, repeats: int, seed: int = 0):
@@ -30,9 +30,13 @@ def baseline_rate(config, steps: int, repeats: int, seed: int = 0):
     env = gym.make("Hopper-v5")
     obs, _ = env.reset(seed=seed)
     cap, batch = config.memory_size, config.batch_size
-    store = {"obs": np.zeros((cap, 11), np.float32), "action": np.zeros((cap, 3), np.float32),
-             "reward": np.zeros(cap, np.float32), "next_obs": np.zeros((cap, 11), np.float32),
-             "terminated": np.zeros(cap, bool)}
+    store = {
+        "obs": np.zeros((cap, 11), np.float32),
+        "action": np.zeros((cap, 3), np.float32),
+        "reward": np.zeros(cap, np.float32),
+        "next_obs": np.zeros((cap, 11), np.float32),
+        "terminated": np.zeros(cap, bool),
+    }
     act = jax.jit(agent.act)
     update = jax.jit(agent.update)
     rng = np.random.default_rng(seed)
@@ -42,8 +46,9 @@ def baseline_rate(config, steps: int, repeats: int, seed: int = 0):
     def one_step():
         s = state
         action_key = jax.random.fold_in(key, s["step"])
-        action = np.asarray(act(s["agent"], jnp.asarray(s["obs"])[None], action_key, hparams,
-                                s["step"]))[0]
+        action = np.asarray(
+            act(s["agent"], jnp.asarray(s["obs"])[None], action_key, hparams, s["step"])
+        )[0]
         next_obs, reward, term, trunc, _ = env.step(action)
         i = s["pos"]
         store["obs"][i], store["action"][i], store["reward"][i] = s["obs"], action, reward
@@ -95,17 +100,28 @@ def main():
         config = validate(from_preset(preset, learning_starts=4000, steps_per_chunk=250))
         base, base_all = baseline_rate(config, args.baseline_steps, args.repeats)
         ours, ours_all = ours_rate(config, args.repeats)
-        row = {"preset": preset, "batch_size": config.batch_size, "update_ratio": 1.0,
-               "num_envs": config.num_envs, "physics": config.physics,
-               "baseline_steps_per_s": base, "baseline_all": base_all,
-               "ours_steps_per_s": ours, "ours_all": ours_all, "ratio": ours / base}
+        row = {
+            "preset": preset,
+            "batch_size": config.batch_size,
+            "update_ratio": 1.0,
+            "num_envs": config.num_envs,
+            "physics": config.physics,
+            "baseline_steps_per_s": base,
+            "baseline_all": base_all,
+            "ours_steps_per_s": ours,
+            "ours_all": ours_all,
+            "ratio": ours / base,
+        }
         rows.append(row)
-        print(f"preset {preset} (batch {config.batch_size}, 1 update per env step): "
-              f"CleanRL-style {base:,.0f} env steps/s | jaxrl_hb {ours:,.0f} env steps/s "
-              f"({config.num_envs} MJX envs, {config.physics}) | ratio {ours / base:.2f}x",
-              flush=True)
-    write_result("train_throughput", {"command": " ".join(sys.argv), "hardware": hardware(),
-                                      "rows": rows})
+        print(
+            f"preset {preset} (batch {config.batch_size}, 1 update per env step): "
+            f"CleanRL-style {base:,.0f} env steps/s | jaxrl_hb {ours:,.0f} env steps/s "
+            f"({config.num_envs} MJX envs, {config.physics}) | ratio {ours / base:.2f}x",
+            flush=True,
+        )
+    write_result(
+        "train_throughput", {"command": " ".join(sys.argv), "hardware": hardware(), "rows": rows}
+    )
 
 
 if __name__ == "__main__":

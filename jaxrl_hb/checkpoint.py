@@ -41,6 +41,18 @@ def from_storable(stored, like):
     return jax.tree.map(_restored_leaf, stored, like)
 
 
+def latest_step(directory: str) -> int | None:
+    """The newest finished checkpoint step under `directory`, without creating anything.
+
+    Finished steps are plain integer folder names; orbax writes into a `*-tmp` folder
+    and renames it only once the save committed, so a half-written one is not counted.
+    """
+    if not os.path.isdir(directory):
+        return None
+    steps = [int(name) for name in os.listdir(directory) if name.isdigit()]
+    return max(steps) if steps else None
+
+
 def make_manager(directory: str, max_to_keep: int = 3) -> ocp.CheckpointManager:
     options = ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, create=True)
     return ocp.CheckpointManager(os.path.abspath(directory), options=options)

@@ -44,17 +44,44 @@ def build_parser() -> argparse.ArgumentParser:
             parser.add_argument(flag, type=_widths, default=None, metavar="W,W", help=help_text)
         else:
             parser.add_argument(flag, type=type(default), default=None, help=help_text)
+    parser.add_argument(
+        "--resume",
+        metavar="DIR",
+        default=None,
+        help="continue the run in DIR from its latest checkpoint, with DIR/config.json; "
+        "only --total-steps may be given with it (to extend the run)",
+    )
     # ArgumentDefaultsHelpFormatter would print "(default: None)"; ours says the real one.
     parser.formatter_class = argparse.HelpFormatter
     return parser
 
 
-def parse_config(argv=None) -> RunConfig:
-    """Parse argv into a RunConfig (preset first, explicit flags on top)."""
+def parse_args(argv=None) -> tuple[RunConfig | None, str | None, dict]:
+    """Parse argv into (config, resume_dir, overrides).
+
+    A new run gets its config from the preset with the explicit flags on top; a resumed
+    run (config None) gets it later from its directory, and `overrides` holds the flags.
+    """
     args = vars(build_parser().parse_args(argv))
-    preset = args.pop("preset") or "default"
+    resume = args.pop("resume")
+    preset = args.pop("preset")
     overrides = {k: v for k, v in args.items() if v is not None}
-    return from_preset(preset, **overrides)
+    if resume is not None:
+        extra = sorted(set(overrides) - {"total_steps"}) + (["preset"] if preset else [])
+        if extra:
+            flags = ", ".join("--" + k.replace("_", "-") for k in extra)
+            raise ConfigError(
+                f"resume={resume!r} takes its config from the run directory: "
+                f"only --total-steps may be given with it, not {flags}"
+            )
+        return None, resume, overrides
+    return from_preset(preset or "default", **overrides), None, overrides
 
 
-__all__ = ["ConfigError", "build_parser", "parse_config"]
+def parse_config(argv=None) -> RunConfig:
+    """Parse argv of a new run into a RunConfig (preset first, explicit flags on top)."""
+    config, _, _ = parse_args(argv)
+    return config
+
+
+__all__ = ["ConfigError", "build_parser", "parse_args", "parse_config"]

@@ -2,27 +2,64 @@
 
 Validates everything first (one-line errors, exit 2), then compiles once, trains in
 chunks with a progress line, checkpoints, and finishes with plots and a greedy eval.
+Ctrl-C or SIGTERM finishes the chunk in flight, checkpoints and exits 130 with the
+command that resumes; `--resume DIR` continues bit-identically from the last checkpoint.
 """
 
+import dataclasses
 import os
+import signal
 import sys
 import time
 
-from jaxrl_hb.cli import parse_config
+from jaxrl_hb.cli import parse_args
 from jaxrl_hb.config import ConfigError, RunConfig, validate
 
-
-def prepare(argv=None) -> tuple[RunConfig, str]:
-    """Parse and check input; no JAX work happens here."""
-    from jaxrl_hb import rundir
-
-    config = validate(parse_config(argv))
-    out = config.out or rundir.default_out(config)
-    rundir.check_out(out, config.force)
-    return config, out
+EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
 
 
-def train_run(config: RunConfig, out: str) -> dict:
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    config: RunConfig
+    out: str
+    resume: bool
+
+
+def prepare(argv=None) -> Plan:
+    """Parse and check all input; nothing is compiled, allocated or written here."""
+    from jaxrl_hb import checkpoint, rundir
+
+    config, resume_dir, overrides = parse_args(argv)
+    if resume_dir is None:
+        config = validate(config)
+        out = config.out or rundir.default_out(config)
+        rundir.check_out(out, config.force)
+        return Plan(config, out, resume=False)
+    config = rundir.load_config(resume_dir)
+    config = validate(dataclasses.replace(config, **overrides, out=resume_dir))
+    if checkpoint.latest_step(os.path.join(resume_dir, rundir.CHECKPOINT_DIR)) is None:
+        raise ConfigError(f"resume={resume_dir!r} has no finished checkpoint to resume from")
+    return Plan(config, resume_dir, resume=True)
+
+
+class StopRequest:
+    """Turns SIGINT/SIGTERM into a flag checked between chunks (a chunk is never cut)."""
+
+    def __init__(self, say):
+        self.signal_name = None
+        self._say = say
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._handle)
+
+    def _handle(self, signum, frame):
+        if self.signal_name is not None:  # a second Ctrl-C: give up at once
+            raise KeyboardInterrupt
+        self.signal_name = signal.Signals(signum).name
+        self._say(f"{self.signal_name}: finishing this chunk, then checkpointing...")
+
+
+def train_run(plan: Plan) -> int:
     import jax
     import numpy as np
 
@@ -31,9 +68,13 @@ def train_run(config: RunConfig, out: str) -> dict:
     from jaxrl_hb.logging import JsonlWriter, Progress, chunk_record, read_jsonl
     from jaxrl_hb.plots import plot_run
 
+    config, out = plan.config, plan.out
     label = f"{config.algo} {config.env} seed {config.seed}"
     progress = Progress(config.total_steps, label)
-    rundir.create(out, config)
+    if plan.resume:
+        rundir.save_config(out, config)  # may carry an extended --total-steps
+    else:
+        rundir.create(out, config)
     progress.say(
         f"run dir {out} | replay {replay_nbytes(config) / 2**20:.1f} MiB "
         f"({config.memory_size:,} transitions) | {config.num_envs} envs, "
@@ -41,17 +82,31 @@ def train_run(config: RunConfig, out: str) -> dict:
     )
     parts = build(config)
     run_chunk = jax.jit(parts.trainer.run_chunk, donate_argnums=0)
-    metrics_path = os.path.join(out, rundir.METRICS_FILE)
-    writer = JsonlWriter(metrics_path)
-    manager = checkpoint.make_manager(os.path.join(out, rundir.CHECKPOINT_DIR))
-
-    key = jax.random.key(config.seed)
-    train_key, eval_key = jax.random.split(key)
-    progress.say("compiling the training chunk (first chunk includes compilation)...")
-    start = time.perf_counter()
-    state = jax.jit(parts.trainer.init)(train_key, parts.hparams)
     evaluate = jax.jit(parts.evaluate)
-    for chunk_index in range(config.num_chunks):
+    manager = checkpoint.make_manager(os.path.join(out, rundir.CHECKPOINT_DIR))
+    train_key, eval_key = jax.random.split(jax.random.key(config.seed))
+    state = jax.jit(parts.trainer.init)(train_key, parts.hparams)
+    first_chunk, elapsed_before = 0, 0.0
+    if plan.resume:
+        try:
+            state = checkpoint.restore(manager, state)
+        except Exception as err:  # orbax raises many types for corrupt/mismatched files
+            first_line = str(err).strip().splitlines()[0] if str(err).strip() else ""
+            raise ConfigError(
+                f"resume={out!r}: checkpoint {manager.latest_step()} cannot be restored "
+                f"into this config ({type(err).__name__}: {first_line[:200]})"
+            ) from None
+        step = int(state.env_steps)
+        kept = rundir.truncate_metrics(out, step)
+        first_chunk = step // (config.steps_per_chunk * config.num_envs)
+        elapsed_before = kept[-1]["wall_time"] if kept else 0.0
+        progress.say(f"resumed from the checkpoint at env step {step:,}")
+
+    writer = JsonlWriter(os.path.join(out, rundir.METRICS_FILE))
+    stop = StopRequest(progress.say)
+    progress.say("compiling the training chunk (first chunk includes compilation)...")
+    start = time.perf_counter() - elapsed_before
+    for chunk_index in range(first_chunk, config.num_chunks):
         state, metrics = run_chunk(state, parts.hparams)
         record = chunk_record(jax.device_get(metrics))
         if config.eval_every and (chunk_index + 1) % config.eval_every == 0:
@@ -61,13 +116,22 @@ def train_run(config: RunConfig, out: str) -> dict:
         writer.write(record)
         progress.update(record)
         last = chunk_index == config.num_chunks - 1
-        if (chunk_index + 1) % config.checkpoint_every == 0 or last:
+        if (chunk_index + 1) % config.checkpoint_every == 0 or last or stop.signal_name:
             checkpoint.save(manager, record["env_step"], state)
+        if stop.signal_name and not last:
+            manager.wait_until_finished()
+            writer.close()
+            plot_run(read_jsonl(writer.path), os.path.join(out, rundir.PLOTS_DIR), label)
+            progress.say(
+                f"stopped at env step {record['env_step']:,}; checkpoint saved. Resume with: "
+                f"python -m jaxrl_hb.run --resume {out}"
+            )
+            return EXIT_INTERRUPTED
     manager.wait_until_finished()
     writer.close()
     train_seconds = time.perf_counter() - start
 
-    plot_run(read_jsonl(metrics_path), os.path.join(out, rundir.PLOTS_DIR), label)
+    plot_run(read_jsonl(writer.path), os.path.join(out, rundir.PLOTS_DIR), label)
     progress.say(f"evaluating {config.eval_episodes} greedy episodes...")
     returns, lengths = evaluate(state.agent, eval_key)
     returns, lengths = np.asarray(returns), np.asarray(lengths)
@@ -85,17 +149,15 @@ def train_run(config: RunConfig, out: str) -> dict:
         f"done in {train_seconds:.0f}s: greedy return {result['return_mean']:.1f} "
         f"+- {result['return_std']:.1f} over {config.eval_episodes} episodes -> {out}"
     )
-    return result
+    return 0
 
 
 def main(argv=None) -> int:
     try:
-        config, out = prepare(argv)
+        return train_run(prepare(argv))
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)
-        return 2
-    train_run(config, out)
-    return 0
+        return EXIT_BAD_INPUT
 
 
 if __name__ == "__main__":

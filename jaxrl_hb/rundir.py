@@ -4,7 +4,7 @@ import json
 import os
 import shutil
 
-from jaxrl_hb.config import ConfigError, RunConfig, to_json_dict
+from jaxrl_hb.config import ConfigError, RunConfig, from_json_dict, to_json_dict
 
 CONFIG_FILE = "config.json"
 METRICS_FILE = "metrics.jsonl"
@@ -53,3 +53,45 @@ def write_json(path: str, data: dict) -> None:
     with open(tmp, "w") as f:
         json.dump(data, f, indent=2)
     os.replace(tmp, path)  # atomic: a reader never sees half a file
+
+
+def load_config(path: str) -> RunConfig:
+    """The config of an existing run directory, or a one-line ConfigError saying why not."""
+    config_path = os.path.join(path, CONFIG_FILE)
+    if not os.path.isdir(path):
+        raise ConfigError(f"resume={path!r} is not a directory")
+    if not os.path.isfile(config_path):
+        raise ConfigError(f"resume={path!r} is not a run directory (no {CONFIG_FILE})")
+    try:
+        with open(config_path) as f:
+            return from_json_dict(json.load(f))
+    except (json.JSONDecodeError, TypeError) as err:
+        raise ConfigError(f"resume={path!r}: {CONFIG_FILE} is corrupt ({err})") from None
+
+
+def save_config(path: str, config: RunConfig) -> None:
+    write_json(os.path.join(path, CONFIG_FILE), to_json_dict(config))
+
+
+def truncate_metrics(path: str, last_env_step: int) -> list[dict]:
+    """Keep the metrics records up to a checkpoint's step (atomically); return them.
+
+    Records written after the checkpoint belong to chunks that the resumed run redoes.
+    """
+    metrics_path = os.path.join(path, METRICS_FILE)
+    kept = []
+    if os.path.exists(metrics_path):
+        with open(metrics_path) as f:
+            for line in f:
+                try:
+                    record = json.loads(line)
+                except json.JSONDecodeError:
+                    break  # a line cut by a kill -9: everything after it is redone
+                if record["env_step"] > last_env_step:
+                    break
+                kept.append(record)
+    tmp = metrics_path + ".tmp"
+    with open(tmp, "w") as f:
+        f.writelines(json.dumps(r) + "\n" for r in kept)
+    os.replace(tmp, metrics_path)
+    return kept

@@ -3,9 +3,10 @@
 import jax
 import jax.numpy as jnp
 
-from helpers import probe_hparams, probe_trainer
 from jaxrl_hb import checkpoint
 from jaxrl_hb.envs.hopper import HopperMJX
+
+from helpers import probe_hparams, probe_trainer
 
 
 def _assert_same(a, b):

@@ -3,10 +3,11 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
-from helpers import probe_hparams, probe_trainer
 
 from jaxrl_hb.agents.ddpg import soft_update, td_target
 from jaxrl_hb.types import Transition
+
+from helpers import probe_hparams, probe_trainer
 
 
 def _train(trainer, hparams, chunks, seed=0):

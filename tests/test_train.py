@@ -4,6 +4,7 @@ import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
+
 from helpers import probe_hparams, probe_trainer
 
 

@@ -26,6 +26,22 @@ class Plan:
     resume: bool
 
 
+MEMORY_FRACTION = 0.8  # of physical RAM that the replay may take
+
+
+def check_memory(config: RunConfig) -> None:
+    """Refuse a replay that cannot fit in this machine's memory, before allocating it."""
+    from jaxrl_hb.compose import replay_nbytes
+
+    needed = replay_nbytes(config)
+    total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    if needed > MEMORY_FRACTION * total:
+        raise ConfigError(
+            f"memory-size={config.memory_size} needs {needed / 2**30:.1f} GiB of replay, more "
+            f"than {MEMORY_FRACTION:.0%} of this machine's {total / 2**30:.1f} GiB"
+        )
+
+
 def prepare(argv=None) -> Plan:
     """Parse and check all input; nothing is compiled, allocated or written here."""
     from jaxrl_hb import checkpoint, rundir
@@ -33,11 +49,13 @@ def prepare(argv=None) -> Plan:
     config, resume_dir, overrides = parse_args(argv)
     if resume_dir is None:
         config = validate(config)
+        check_memory(config)
         out = config.out or rundir.default_out(config)
         rundir.check_out(out, config.force)
         return Plan(config, out, resume=False)
     config = rundir.load_config(resume_dir)
     config = validate(dataclasses.replace(config, **overrides, out=resume_dir))
+    check_memory(config)
     if checkpoint.latest_step(os.path.join(resume_dir, rundir.CHECKPOINT_DIR)) is None:
         raise ConfigError(f"resume={resume_dir!r} has no finished checkpoint to resume from")
     return Plan(config, resume_dir, resume=True)

@@ -110,6 +110,7 @@ BAD_INPUTS = [
     (["--total-steps", "abc"], "invalid int value: 'abc'"),
     (["--critic-hidden", "a,b"], "not comma-separated integers"),
     (["--no-such-flag"], "unrecognized arguments: --no-such-flag"),
+    (["--memory-size", "1000000000"], "memory-size=1000000000 needs 97.8 GiB of replay"),
 ]
 
 

@@ -77,6 +77,21 @@ class StopRequest:
         self._say(f"{self.signal_name}: finishing this chunk, then checkpointing...")
 
 
+def restore_or_explain(manager, template, out: str):
+    """Restore the latest checkpoint into `template`'s structure, or raise a one-line error."""
+    from jaxrl_hb import checkpoint
+
+    try:
+        return checkpoint.restore(manager, template)
+    except Exception as err:  # orbax raises many types for corrupt or mismatched files
+        text = str(err).strip()
+        first_line = text.splitlines()[0] if text else ""
+        raise ConfigError(
+            f"resume={out!r}: checkpoint {manager.latest_step()} cannot be restored "
+            f"into this config ({type(err).__name__}: {first_line[:200]})"
+        ) from None
+
+
 def train_run(plan: Plan) -> int:
     import jax
     import numpy as np
@@ -89,36 +104,31 @@ def train_run(plan: Plan) -> int:
     config, out = plan.config, plan.out
     label = f"{config.algo} {config.env} seed {config.seed}"
     progress = Progress(config.total_steps, label)
+    parts = build(config)
+    run_chunk = jax.jit(parts.trainer.run_chunk, donate_argnums=0)
+    evaluate = jax.jit(parts.evaluate)
+    train_key, eval_key = jax.random.split(jax.random.key(config.seed))
+    state = jax.jit(parts.trainer.init)(train_key, parts.hparams)
+    first_chunk, elapsed_before = 0, 0.0
     if plan.resume:
+        # Restore before touching the run directory: a bad checkpoint changes nothing.
+        manager = checkpoint.make_manager(os.path.join(out, rundir.CHECKPOINT_DIR))
+        state = restore_or_explain(manager, state, out)
+        step = int(state.env_steps)
+        kept = rundir.truncate_metrics(out, step)
+        first_chunk = step // (config.steps_per_chunk * config.num_envs)
+        elapsed_before = kept[-1]["wall_time"] if kept else 0.0
         rundir.save_config(out, config)  # may carry an extended --total-steps
     else:
         rundir.create(out, config)
+        manager = checkpoint.make_manager(os.path.join(out, rundir.CHECKPOINT_DIR))
     progress.say(
         f"run dir {out} | replay {replay_nbytes(config) / 2**20:.1f} MiB "
         f"({config.memory_size:,} transitions) | {config.num_envs} envs, "
         f"{config.updates_per_step} updates per vector step, device {jax.devices()[0].platform}"
     )
-    parts = build(config)
-    run_chunk = jax.jit(parts.trainer.run_chunk, donate_argnums=0)
-    evaluate = jax.jit(parts.evaluate)
-    manager = checkpoint.make_manager(os.path.join(out, rundir.CHECKPOINT_DIR))
-    train_key, eval_key = jax.random.split(jax.random.key(config.seed))
-    state = jax.jit(parts.trainer.init)(train_key, parts.hparams)
-    first_chunk, elapsed_before = 0, 0.0
     if plan.resume:
-        try:
-            state = checkpoint.restore(manager, state)
-        except Exception as err:  # orbax raises many types for corrupt/mismatched files
-            first_line = str(err).strip().splitlines()[0] if str(err).strip() else ""
-            raise ConfigError(
-                f"resume={out!r}: checkpoint {manager.latest_step()} cannot be restored "
-                f"into this config ({type(err).__name__}: {first_line[:200]})"
-            ) from None
-        step = int(state.env_steps)
-        kept = rundir.truncate_metrics(out, step)
-        first_chunk = step // (config.steps_per_chunk * config.num_envs)
-        elapsed_before = kept[-1]["wall_time"] if kept else 0.0
-        progress.say(f"resumed from the checkpoint at env step {step:,}")
+        progress.say(f"resumed from the checkpoint at env step {int(state.env_steps):,}")
 
     writer = JsonlWriter(os.path.join(out, rundir.METRICS_FILE))
     stop = StopRequest(progress.say)

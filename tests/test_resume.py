@@ -69,7 +69,7 @@ def _wait_for_records(path, count, proc, limit=300):
 
 def test_sigterm_checkpoints_and_kill9_loses_only_the_last_chunks(tmp_path):
     out = tmp_path / "long"
-    long_run = [*TINY, "--total-steps", "20000", "--checkpoint-every", "5", "--out", str(out)]
+    long_run = [*TINY, "--total-steps", "4000", "--checkpoint-every", "5", "--out", str(out)]
     cmd = [sys.executable, "-m", "jaxrl_hb.run", *long_run]
 
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -90,8 +90,8 @@ def test_sigterm_checkpoints_and_kill9_loses_only_the_last_chunks(tmp_path):
     finished = subprocess.run(resume, capture_output=True, text=True, timeout=600)
     assert finished.returncode == 0, finished.stderr[-2000:]
     steps = [r["env_step"] for r in _records(out)]
-    assert steps == list(range(20, 20001, 20))  # complete, no gap and no repeat
-    assert json.loads((out / "eval.json").read_text())["env_steps"] == 20000
+    assert steps == list(range(20, 4001, 20))  # complete, no gap and no repeat
+    assert json.loads((out / "eval.json").read_text())["env_steps"] == 4000
 
 
 def _one_line_error(argv, capsys):

@@ -38,8 +38,9 @@ def example_transition(obs_dim: int, action_dim: int) -> Transition:
 
 
 def replay_nbytes(config: RunConfig) -> int:
-    """Replay memory the config will allocate (Hopper: obs 11, action 3)."""
-    return buffer_nbytes(config.memory_size, example_transition(11, 3))
+    """Replay memory the config will allocate, known without building the env."""
+    example = example_transition(HopperMJX.obs_dim, HopperMJX.action_dim)
+    return buffer_nbytes(config.memory_size, example)
 
 
 def build(config: RunConfig) -> Components:

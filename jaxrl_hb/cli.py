@@ -8,7 +8,7 @@ import argparse
 import dataclasses
 import sys
 
-from jaxrl_hb.config import PRESETS, ConfigError, RunConfig, from_preset
+from jaxrl_hb.config import PRESETS, SWEEPABLE, ConfigError, RunConfig, from_preset
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -24,6 +24,18 @@ def _widths(text: str) -> tuple:
         raise argparse.ArgumentTypeError(f"{text!r} is not comma-separated integers") from None
 
 
+def _value_list(cast):
+    def parse(text: str) -> tuple:
+        try:
+            return tuple(cast(v) for v in text.split(",") if v.strip())
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is not a comma-separated list of {cast.__name__} values"
+            ) from None
+
+    return parse
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(
         prog="python -m jaxrl_hb.run",
@@ -33,10 +45,21 @@ def build_parser() -> argparse.ArgumentParser:
     )
     defaults = RunConfig()
     for f in dataclasses.fields(RunConfig):
+        if f.name == "sweep":  # built from comma lists given to sweepable flags
+            continue
         flag = "--" + f.name.replace("_", "-")
         default = getattr(defaults, f.name)
         help_text = f"{f.metadata['help']} (default: {default})"
-        if f.type is bool or isinstance(default, bool):
+        if f.name in SWEEPABLE:
+            help_text += "; a comma list sweeps it as lanes of one vmap"
+            parser.add_argument(
+                flag,
+                type=_value_list(type(default)),
+                default=None,
+                metavar="V[,V...]",
+                help=help_text,
+            )
+        elif f.type is bool or isinstance(default, bool):
             parser.add_argument(
                 flag, action=argparse.BooleanOptionalAction, default=None, help=help_text
             )
@@ -66,6 +89,9 @@ def parse_args(argv=None) -> tuple[RunConfig | None, str | None, dict]:
     resume = args.pop("resume")
     preset = args.pop("preset")
     overrides = {k: v for k, v in args.items() if v is not None}
+    for name, value in overrides.items():
+        if name in SWEEPABLE and len(value) == 0:
+            raise ConfigError(f"{name.replace('_', '-')} was given no value")
     if resume is not None:
         extra = sorted(set(overrides) - {"total_steps"}) + (["preset"] if preset else [])
         if extra:
@@ -74,8 +100,11 @@ def parse_args(argv=None) -> tuple[RunConfig | None, str | None, dict]:
                 f"resume={resume!r} takes its config from the run directory: "
                 f"only --total-steps may be given with it, not {flags}"
             )
+        overrides = {k: v[0] if k in SWEEPABLE else v for k, v in overrides.items()}
         return None, resume, overrides
-    return from_preset(preset or "default", **overrides), None, overrides
+    sweep = tuple((k, v) for k, v in overrides.items() if k in SWEEPABLE and len(v) > 1)
+    scalars = {k: (v[0] if k in SWEEPABLE else v) for k, v in overrides.items()}
+    return from_preset(preset or "default", **scalars, sweep=sweep), None, scalars
 
 
 def parse_config(argv=None) -> RunConfig:

@@ -59,7 +59,14 @@ def build(config: RunConfig) -> Components:
         config.num_envs,
         example_transition(env.obs_dim, env.action_dim),
     )
-    trainer = make_train(env, agent, buffer, config.steps_per_chunk, config.updates_per_step)
+    trainer = make_train(
+        env,
+        agent,
+        buffer,
+        config.steps_per_chunk,
+        config.updates_per_step,
+        capacity_of=lambda hparams: hparams.memory_size,  # per-lane ring size
+    )
     return Components(
         env=env,
         eval_env=eval_env,

@@ -15,6 +15,16 @@ import jax.numpy as jnp
 from jaxrl_hb.agents.ddpg import DDPGHParams
 
 ALGOS = ("ddpg",)
+# Fields that may take a comma list on the CLI; each value becomes lanes of one vmap.
+SWEEPABLE = (
+    "gamma",
+    "tau",
+    "actor_lr",
+    "critic_lr",
+    "exploration_noise",
+    "learning_starts",
+    "memory_size",
+)
 ENVS = ("hopper",)
 
 
@@ -57,6 +67,9 @@ class RunConfig:
     eval_episodes: int = _f(10, "greedy episodes in the final evaluation")
     eval_every: int = _f(0, "also run the greedy evaluation every N chunks (0: only at the end)")
     checkpoint_every: int = _f(20, "save an orbax checkpoint every N chunks (and at the end)")
+    # -- sweeps: every lane trains in one vmapped program ----------------------------
+    seeds: int = _f(1, "number of seeds per grid point: seed, seed+1, ... (lanes of one vmap)")
+    sweep: tuple = _f((), "grid of swept fields, set by giving a sweepable flag a comma list")
 
     @property
     def updates_per_step(self) -> int:
@@ -118,6 +131,7 @@ def validate(config: RunConfig) -> RunConfig:
         "steps_per_chunk",
         "eval_episodes",
         "checkpoint_every",
+        "seeds",
     ):
         if getattr(config, name) < 1:
             bad(name, "a positive integer")
@@ -149,6 +163,50 @@ def validate(config: RunConfig) -> RunConfig:
     return config
 
 
+def lanes(config: RunConfig) -> list[RunConfig]:
+    """One scalar config per lane: the grid of `sweep` values times `seeds` seeds.
+
+    Lane order: grid points in the order given (last field fastest), seeds innermost.
+    """
+    import itertools
+
+    names = [name for name, _ in config.sweep]
+    grids = itertools.product(*[values for _, values in config.sweep])
+    return [
+        dataclasses.replace(
+            config, **dict(zip(names, point)), seed=config.seed + s, seeds=1, sweep=()
+        )
+        for point in grids
+        for s in range(config.seeds)
+    ]
+
+
+def validate_sweep(config: RunConfig) -> list[RunConfig]:
+    """Validate the sweep spec and every lane; return the lanes."""
+    for name, values in config.sweep:
+        if name not in SWEEPABLE:
+            raise ConfigError(f"{name} cannot be swept: only {', '.join(SWEEPABLE)} can")
+        if len(values) == 0:
+            raise ConfigError(f"{name} sweep has no values")
+    lane_configs = lanes(config)
+    for lane in lane_configs:
+        validate(lane)
+    return lane_configs
+
+
+def allocation(config: RunConfig) -> RunConfig:
+    """The static config every lane shares: replay allocated at the largest memory size."""
+    lane_configs = lanes(config)
+    return dataclasses.replace(
+        lane_configs[0], memory_size=max(c.memory_size for c in lane_configs)
+    )
+
+
+def lane_values(lane: RunConfig, config: RunConfig) -> dict:
+    """What distinguishes a lane: its seed and its value of every swept field."""
+    return {"seed": lane.seed, **{name: getattr(lane, name) for name, _ in config.sweep}}
+
+
 def to_hparams(config: RunConfig) -> DDPGHParams:
     """The sweepable part of a config as float32/int32 array leaves."""
     return DDPGHParams(
@@ -158,6 +216,7 @@ def to_hparams(config: RunConfig) -> DDPGHParams:
         critic_lr=jnp.float32(config.critic_lr),
         exploration_noise=jnp.float32(config.exploration_noise),
         learning_starts=jnp.int32(config.learning_starts),
+        memory_size=jnp.int32(config.memory_size),
     )
 
 
@@ -170,5 +229,10 @@ def from_json_dict(data: dict) -> RunConfig:
     unknown = sorted(set(data) - set(known))
     if unknown:
         raise ConfigError(f"config.json has unknown fields {unknown}")
-    values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+    values = {k: _tuples(v) for k, v in data.items()}
     return RunConfig(**values)
+
+
+def _tuples(value):
+    """JSON lists back to the (nested) tuples the frozen config holds."""
+    return tuple(_tuples(v) for v in value) if isinstance(value, list) else value

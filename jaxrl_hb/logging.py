@@ -25,6 +25,16 @@ def chunk_record(metrics) -> dict:
     return record
 
 
+def lane_mean(records: list[dict]) -> dict:
+    """One record summarising lanes for the progress line: mean returns, summed updates."""
+    returns = [r["episode_return"] for r in records if r["episode_return"] is not None]
+    return {
+        "env_step": records[0]["env_step"],
+        "updates": sum(r["updates"] for r in records),
+        "episode_return": sum(returns) / len(returns) if returns else None,
+    }
+
+
 class JsonlWriter:
     """Appends one JSON object per line and flushes, so a killed run keeps what it logged."""
 

@@ -13,20 +13,54 @@ def _series(records: list[dict], key: str):
     return [p[0] for p in points], [p[1] for p in points]
 
 
+def _by_lane(records: list[dict]) -> dict:
+    """Records grouped by sweep lane, labelled by what sets the lane apart."""
+    groups: dict = {}
+    for r in records:
+        groups.setdefault(r.get("lane", 0), []).append(r)
+    labels = {}
+    for lane, rows in groups.items():
+        skip = {
+            "lane",
+            "env_step",
+            "episodes",
+            "episode_return",
+            "episode_length",
+            "updates",
+            "critic_loss",
+            "actor_loss",
+            "q_mean",
+            "loss",
+            "eval_return",
+            "wall_time",
+        }
+        values = {k: v for k, v in rows[0].items() if k not in skip}
+        labels[lane] = ", ".join(f"{k}={v}" for k, v in values.items()) or "run"
+    return {labels[lane]: rows for lane, rows in groups.items()}
+
+
 def plot_run(records: list[dict], plots_dir: str, title: str) -> list[str]:
     """Write returns.png and losses.png from metrics.jsonl records; return their paths."""
     os.makedirs(plots_dir, exist_ok=True)
     paths = []
 
+    lanes = _by_lane(records)
     fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
-    ax.plot(*_series(records, "episode_return"), label="episode return (training)")
-    if any(r.get("eval_return") is not None for r in records):
-        ax.plot(*_series(records, "eval_return"), "o-", label="greedy return (eval)")
+    for name, rows in lanes.items():
+        prefix = "" if len(lanes) == 1 else f"{name}: "
+        line = ax.plot(*_series(rows, "episode_return"), label=f"{prefix}training return")[0]
+        if any(r.get("eval_return") is not None for r in rows):
+            ax.plot(
+                *_series(rows, "eval_return"),
+                "o--",
+                color=line.get_color(),
+                label=f"{prefix}greedy return (eval)",
+            )
     ax.set_xlabel("env steps")
     ax.set_ylabel("return")
     ax.set_title(title)
     ax.grid(alpha=0.3)
-    ax.legend()
+    ax.legend(fontsize="small")
     paths.append(os.path.join(plots_dir, "returns.png"))
     fig.tight_layout()
     fig.savefig(paths[-1])
@@ -41,7 +75,8 @@ def plot_run(records: list[dict], plots_dir: str, title: str) -> list[str]:
         1, max(len(loss_keys), 1), figsize=(4 * max(len(loss_keys), 1), 3.5), dpi=100, squeeze=False
     )
     for ax, key in zip(axes[0], loss_keys):
-        ax.plot(*_series(records, key))
+        for rows in lanes.values():
+            ax.plot(*_series(rows, key))
         ax.set_xlabel("env steps")
         ax.set_ylabel(key.replace("_", " "))
         ax.grid(alpha=0.3)

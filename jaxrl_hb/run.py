@@ -13,7 +13,7 @@ import sys
 import time
 
 from jaxrl_hb.cli import parse_args
-from jaxrl_hb.config import ConfigError, RunConfig, validate
+from jaxrl_hb.config import ConfigError, RunConfig, allocation, validate, validate_sweep
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
@@ -21,24 +21,27 @@ EXIT_INTERRUPTED = 130
 
 @dataclasses.dataclass(frozen=True)
 class Plan:
-    config: RunConfig
+    config: RunConfig  # as given (scalars plus the sweep spec); saved as config.json
     out: str
     resume: bool
+    lanes: tuple  # one scalar RunConfig per vmapped lane (a single run is one lane)
 
 
 MEMORY_FRACTION = 0.8  # of physical RAM that the replay may take
 
 
-def check_memory(config: RunConfig) -> None:
+def check_memory(config: RunConfig, num_lanes: int) -> None:
     """Refuse a replay that cannot fit in this machine's memory, before allocating it."""
     from jaxrl_hb.compose import replay_nbytes
 
-    needed = replay_nbytes(config)
+    needed = replay_nbytes(allocation(config)) * num_lanes
     total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     if needed > MEMORY_FRACTION * total:
+        lanes_text = f" for {num_lanes} lanes" if num_lanes > 1 else ""
         raise ConfigError(
-            f"memory-size={config.memory_size} needs {needed / 2**30:.1f} GiB of replay, more "
-            f"than {MEMORY_FRACTION:.0%} of this machine's {total / 2**30:.1f} GiB"
+            f"memory-size={allocation(config).memory_size} needs {needed / 2**30:.1f} GiB of "
+            f"replay{lanes_text}, more than {MEMORY_FRACTION:.0%} of this machine's "
+            f"{total / 2**30:.1f} GiB"
         )
 
 
@@ -48,17 +51,18 @@ def prepare(argv=None) -> Plan:
 
     config, resume_dir, overrides = parse_args(argv)
     if resume_dir is None:
-        config = validate(config)
-        check_memory(config)
+        lanes = validate_sweep(validate(config))
+        check_memory(config, len(lanes))
         out = config.out or rundir.default_out(config)
         rundir.check_out(out, config.force)
-        return Plan(config, out, resume=False)
+        return Plan(config, out, resume=False, lanes=tuple(lanes))
     config = rundir.load_config(resume_dir)
     config = validate(dataclasses.replace(config, **overrides, out=resume_dir))
-    check_memory(config)
+    lanes = validate_sweep(config)
+    check_memory(config, len(lanes))
     if checkpoint.latest_step(os.path.join(resume_dir, rundir.CHECKPOINT_DIR)) is None:
         raise ConfigError(f"resume={resume_dir!r} has no finished checkpoint to resume from")
-    return Plan(config, resume_dir, resume=True)
+    return Plan(config, resume_dir, resume=True, lanes=tuple(lanes))
 
 
 class StopRequest:
@@ -94,27 +98,36 @@ def restore_or_explain(manager, template, out: str):
 
 def train_run(plan: Plan) -> int:
     import jax
+    import jax.numpy as jnp
     import numpy as np
 
     from jaxrl_hb import checkpoint, rundir
     from jaxrl_hb.compose import build, replay_nbytes
-    from jaxrl_hb.logging import JsonlWriter, Progress, chunk_record, read_jsonl
+    from jaxrl_hb.config import lane_values, to_hparams
+    from jaxrl_hb.logging import JsonlWriter, Progress, chunk_record, lane_mean, read_jsonl
     from jaxrl_hb.plots import plot_run
 
-    config, out = plan.config, plan.out
-    label = f"{config.algo} {config.env} seed {config.seed}"
+    config, out, lanes = plan.config, plan.out, plan.lanes
+    shared = allocation(config)  # static settings every lane shares
+    label = f"{config.algo} {config.env} " + (
+        f"seed {config.seed}" if len(lanes) == 1 else f"{len(lanes)} lanes"
+    )
     progress = Progress(config.total_steps, label)
-    parts = build(config)
-    run_chunk = jax.jit(parts.trainer.run_chunk, donate_argnums=0)
-    evaluate = jax.jit(parts.evaluate)
-    train_key, eval_key = jax.random.split(jax.random.key(config.seed))
-    state = jax.jit(parts.trainer.init)(train_key, parts.hparams)
+    parts = build(shared)
+    # Every lane is one slice of a vmap; a single run is a sweep of one lane.
+    hparams = jax.tree.map(lambda *x: jnp.stack(x), *[to_hparams(lane) for lane in lanes])
+    lane_keys = [jax.random.split(jax.random.key(lane.seed)) for lane in lanes]
+    train_keys = jnp.stack([k[0] for k in lane_keys])
+    eval_keys = jnp.stack([k[1] for k in lane_keys])
+    run_chunk = jax.jit(jax.vmap(parts.trainer.run_chunk), donate_argnums=0)
+    evaluate = jax.jit(jax.vmap(parts.evaluate))
+    state = jax.jit(jax.vmap(parts.trainer.init))(train_keys, hparams)
     first_chunk, elapsed_before = 0, 0.0
     if plan.resume:
         # Restore before touching the run directory: a bad checkpoint changes nothing.
         manager = checkpoint.make_manager(os.path.join(out, rundir.CHECKPOINT_DIR))
         state = restore_or_explain(manager, state, out)
-        step = int(state.env_steps)
+        step = int(state.env_steps[0])
         kept = rundir.truncate_metrics(out, step)
         first_chunk = step // (config.steps_per_chunk * config.num_envs)
         elapsed_before = kept[-1]["wall_time"] if kept else 0.0
@@ -123,36 +136,49 @@ def train_run(plan: Plan) -> int:
         rundir.create(out, config)
         manager = checkpoint.make_manager(os.path.join(out, rundir.CHECKPOINT_DIR))
     progress.say(
-        f"run dir {out} | replay {replay_nbytes(config) / 2**20:.1f} MiB "
-        f"({config.memory_size:,} transitions) | {config.num_envs} envs, "
-        f"{config.updates_per_step} updates per vector step, device {jax.devices()[0].platform}"
+        f"run dir {out} | replay {len(lanes) * replay_nbytes(shared) / 2**20:.1f} MiB "
+        f"({len(lanes)} x {shared.memory_size:,} transitions) | {config.num_envs} envs per "
+        f"lane, {config.updates_per_step} updates per vector step, "
+        f"device {jax.devices()[0].platform}"
     )
+    if len(lanes) > 1:
+        for index, lane in enumerate(lanes):
+            progress.say(f"lane {index}: {lane_values(lane, config)}")
     if plan.resume:
-        progress.say(f"resumed from the checkpoint at env step {int(state.env_steps):,}")
+        progress.say(f"resumed from the checkpoint at env step {int(state.env_steps[0]):,}")
 
     writer = JsonlWriter(os.path.join(out, rundir.METRICS_FILE))
     stop = StopRequest(progress.say)
     progress.say("compiling the training chunk (first chunk includes compilation)...")
     start = time.perf_counter() - elapsed_before
     for chunk_index in range(first_chunk, config.num_chunks):
-        state, metrics = run_chunk(state, parts.hparams)
-        record = chunk_record(jax.device_get(metrics))
+        state, metrics = run_chunk(state, hparams)
+        metrics = jax.device_get(metrics)
+        records = [
+            chunk_record(jax.tree.map(lambda x, i=i: x[i], metrics)) for i in range(len(lanes))
+        ]
         if config.eval_every and (chunk_index + 1) % config.eval_every == 0:
-            returns, _ = evaluate(state.agent, jax.random.fold_in(eval_key, chunk_index))
-            record["eval_return"] = float(np.mean(returns))
-        record["wall_time"] = round(time.perf_counter() - start, 3)
-        writer.write(record)
-        progress.update(record)
+            chunk_keys = jax.vmap(jax.random.fold_in, (0, None))(eval_keys, chunk_index)
+            returns, _ = evaluate(state.agent, chunk_keys)
+            for record, lane_returns in zip(records, np.asarray(returns), strict=True):
+                record["eval_return"] = float(np.mean(lane_returns))
+        wall_time = round(time.perf_counter() - start, 3)
+        for index, record in enumerate(records):
+            if len(lanes) > 1:
+                record.update(lane=index, **lane_values(lanes[index], config))
+            record["wall_time"] = wall_time
+            writer.write(record)
+        progress.update(lane_mean(records))
         last = chunk_index == config.num_chunks - 1
         if (chunk_index + 1) % config.checkpoint_every == 0 or last or stop.signal_name:
-            checkpoint.save(manager, record["env_step"], state)
+            checkpoint.save(manager, records[0]["env_step"], state)
         if stop.signal_name and not last:
             manager.wait_until_finished()
             writer.close()
             plot_run(read_jsonl(writer.path), os.path.join(out, rundir.PLOTS_DIR), label)
             progress.say(
-                f"stopped at env step {record['env_step']:,}; checkpoint saved. Resume with: "
-                f"python -m jaxrl_hb.run --resume {out}"
+                f"stopped at env step {records[0]['env_step']:,}; checkpoint saved. "
+                f"Resume with: python -m jaxrl_hb.run --resume {out}"
             )
             return EXIT_INTERRUPTED
     manager.wait_until_finished()
@@ -160,22 +186,35 @@ def train_run(plan: Plan) -> int:
     train_seconds = time.perf_counter() - start
 
     plot_run(read_jsonl(writer.path), os.path.join(out, rundir.PLOTS_DIR), label)
-    progress.say(f"evaluating {config.eval_episodes} greedy episodes...")
-    returns, lengths = evaluate(state.agent, eval_key)
-    returns, lengths = np.asarray(returns), np.asarray(lengths)
+    progress.say(f"evaluating {config.eval_episodes} greedy episodes per lane...")
+    returns, lengths = evaluate(state.agent, eval_keys)
+    returns, lengths = np.asarray(returns), np.asarray(lengths)  # [lanes, episodes]
+    per_lane = [
+        {
+            **lane_values(lane, config),
+            "return_mean": float(r.mean()),
+            "return_std": float(r.std()),
+            "returns": [float(x) for x in r],
+            "lengths": [int(n) for n in n_steps],
+        }
+        for lane, r, n_steps in zip(lanes, returns, lengths, strict=True)
+    ]
     result = {
-        "env_steps": int(state.env_steps),
+        "env_steps": int(state.env_steps[0]),
         "episodes": int(config.eval_episodes),
         "return_mean": float(returns.mean()),
         "return_std": float(returns.std()),
-        "returns": [float(r) for r in returns],
-        "lengths": [int(n) for n in lengths],
+        "returns": per_lane[0]["returns"] if len(lanes) == 1 else None,
+        "lengths": per_lane[0]["lengths"] if len(lanes) == 1 else None,
+        "lanes": per_lane,
         "train_seconds": round(train_seconds, 1),
     }
     rundir.write_json(os.path.join(out, rundir.EVAL_FILE), result)
     progress.say(
         f"done in {train_seconds:.0f}s: greedy return {result['return_mean']:.1f} "
-        f"+- {result['return_std']:.1f} over {config.eval_episodes} episodes -> {out}"
+        f"+- {result['return_std']:.1f} over {config.eval_episodes} episodes"
+        + (f" x {len(lanes)} lanes" if len(lanes) > 1 else "")
+        + f" -> {out}"
     )
     return 0
 

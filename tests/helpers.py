@@ -17,11 +17,12 @@ def probe_hparams(**overrides) -> DDPGHParams:
         critic_lr=1e-3,
         exploration_noise=0.2,
         learning_starts=64,
+        memory_size=2048,
     )
     values.update(overrides)
     return DDPGHParams(
         **{
-            k: jnp.asarray(v, jnp.int32 if k == "learning_starts" else jnp.float32)
+            k: jnp.asarray(v, jnp.int32 if k in ("learning_starts", "memory_size") else jnp.float32)
             for k, v in values.items()
         }
     )
@@ -35,5 +36,12 @@ def probe_trainer(
     buffer = make_uniform_buffer(
         memory, batch, num_envs, example_transition(env.obs_dim, env.action_dim)
     )
-    trainer = make_train(env, agent, buffer, steps_per_chunk, updates_per_step)
+    trainer = make_train(
+        env,
+        agent,
+        buffer,
+        steps_per_chunk,
+        updates_per_step,
+        capacity_of=lambda hparams: hparams.memory_size,
+    )
     return env, agent, trainer

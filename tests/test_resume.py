@@ -43,7 +43,9 @@ def test_stopped_and_resumed_run_is_bit_identical_to_uninterrupted(tmp_path):
     assert first.returncode == 0, first.stderr[-2000:]
     resumed = subprocess.run(
         [sys.executable, "-m", "jaxrl_hb.run", "--resume", str(split), "--total-steps", "100"],
-        capture_output=True, text=True, timeout=600,
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     assert resumed.returncode == 0, resumed.stderr[-2000:]
     assert "resumed from the checkpoint at env step 60" in resumed.stderr

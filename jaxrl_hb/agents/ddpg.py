@@ -28,6 +28,7 @@ class DDPGHParams:
     critic_lr: chex.Array
     exploration_noise: chex.Array  # std of Gaussian action noise, in action units
     learning_starts: chex.Array  # env steps of uniform random actions before the policy acts
+    memory_size: chex.Array  # live replay capacity (<= the allocation); read by the loop
 
 
 @struct.dataclass

@@ -1,0 +1,100 @@
+"""Sweeps from the CLI: grids of seeds x hyperparameters as lanes of one vmapped program."""
+
+import json
+
+import numpy as np
+import pytest
+from test_cli import TINY
+
+from jaxrl_hb.cli import parse_config
+from jaxrl_hb.config import lanes
+from jaxrl_hb.run import main
+
+SWEEP = ["--gamma", "0.99,0.9", "--memory-size", "500,1000", "--seeds", "2"]
+
+
+def test_grid_order_and_lane_values():
+    config = parse_config([*SWEEP, "--seed", "10"])
+    grid = [(c.gamma, c.memory_size, c.seed) for c in lanes(config)]
+    assert grid == [
+        (0.99, 500, 10),
+        (0.99, 500, 11),
+        (0.99, 1000, 10),
+        (0.99, 1000, 11),
+        (0.9, 500, 10),
+        (0.9, 500, 11),
+        (0.9, 1000, 10),
+        (0.9, 1000, 11),
+    ]
+
+
+@pytest.fixture(scope="module")
+def sweep_and_single(tmp_path_factory):
+    root = tmp_path_factory.mktemp("sweep")
+    assert main([*TINY, *SWEEP, "--out", str(root / "sweep")]) == 0
+    single = ["--gamma", "0.9", "--memory-size", "500", "--seed", "1"]
+    assert main([*TINY, *single, "--out", str(root / "single")]) == 0
+    return root / "sweep", root / "single"
+
+
+def _records(path):
+    return [json.loads(line) for line in (path / "metrics.jsonl").read_text().splitlines()]
+
+
+def test_every_lane_logs_every_chunk_with_its_values(sweep_and_single):
+    sweep, _ = sweep_and_single
+    records = _records(sweep)
+    assert len(records) == 5 * 8  # 5 chunks x 8 lanes
+    assert [r["lane"] for r in records[:8]] == list(range(8))
+    assert {(r["gamma"], r["memory_size"], r["seed"]) for r in records[:8]} == {
+        (g, m, s) for g in (0.99, 0.9) for m in (500, 1000) for s in (0, 1)
+    }
+    result = json.loads((sweep / "eval.json").read_text())
+    assert len(result["lanes"]) == 8 and all(len(lane["returns"]) == 2 for lane in result["lanes"])
+
+
+def test_a_lane_equals_the_single_run_with_its_key_and_hparams(sweep_and_single):
+    sweep, single = sweep_and_single
+    lane5 = [r for r in _records(sweep) if r["lane"] == 5]  # gamma 0.9, memory 500, seed 1
+    assert (lane5[0]["gamma"], lane5[0]["memory_size"], lane5[0]["seed"]) == (0.9, 500, 1)
+    alone = _records(single)
+    keys = ["env_step", "episodes", "episode_return", "updates", "critic_loss", "q_mean"]
+    for a, b in zip(lane5, alone, strict=True):
+        for key in keys:
+            if a[key] is None or b[key] is None:
+                assert a[key] == b[key]
+            else:
+                np.testing.assert_allclose(a[key], b[key], rtol=1e-4, atol=1e-5)
+    lane_eval = json.loads((sweep / "eval.json").read_text())["lanes"][5]["returns"]
+    np.testing.assert_allclose(
+        lane_eval, json.loads((single / "eval.json").read_text())["returns"], rtol=1e-3
+    )
+
+
+def test_lanes_with_other_seeds_differ(sweep_and_single):
+    sweep, _ = sweep_and_single
+    last = {r["lane"]: r for r in _records(sweep)[-8:]}
+    assert last[4]["critic_loss"] != last[5]["critic_loss"]  # same hparams, seeds 0 and 1
+    result = json.loads((sweep / "eval.json").read_text())["lanes"]
+    assert result[4]["returns"] != result[5]["returns"]
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--tau", "0.1,0"], "tau=0.0 is invalid"),
+        (
+            ["--batch-size", "600", "--memory-size", "500,1000"],
+            "batch-size=600 is invalid: must be <= memory-size (500)",
+        ),
+        (["--gamma", "0.9,x"], "is not a comma-separated list of float values"),
+        (["--seeds", "0"], "seeds=0 is invalid"),
+    ],
+)
+def test_bad_sweeps_are_one_line_errors(argv, message, tmp_path, capsys):
+    try:
+        code = main([*argv, "--out", str(tmp_path / "x")])
+    except SystemExit as exit_:
+        code = exit_.code
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and message in err, err

@@ -1,12 +1,13 @@
 """Learning benchmark: DDPG (default preset) on MJX Hopper-v5 for N env steps, several seeds.
 
-Each seed is a normal `python -m jaxrl_hb.run` run (its metrics.jsonl streams as it
-goes, with a greedy eval every `--eval-every` chunks), launched side by side. At the end
-(or whenever rerun with --summarize) it prints the mean and spread of the final greedy
-return across seeds and writes benchmarks/results/learning_ddpg.json.
+The seeds train as lanes of one vmapped `python -m jaxrl_hb.run --seeds N` (its
+metrics.jsonl streams as it goes, one record per lane per chunk, with a greedy eval every
+`--eval-every` chunks). At the end (or whenever rerun with --summarize) it prints the
+mean and spread of the final greedy return across seeds and writes
+benchmarks/results/learning_ddpg.json.
 
-    python benchmarks/learning_ddpg.py --seeds 0 1 2 --total-steps 1000000
-    python benchmarks/learning_ddpg.py --seeds 0 1 2 --summarize
+    python benchmarks/learning_ddpg.py --seeds 3 --total-steps 1000000
+    python benchmarks/learning_ddpg.py --seeds 3 --summarize
 """
 
 import argparse
@@ -21,24 +22,24 @@ import numpy as np
 OUT_ROOT = os.path.join("benchmarks", "results", "learning_ddpg")
 
 
-def run_dir(seed: int) -> str:
-    return os.path.join(OUT_ROOT, f"seed{seed}")
+RUN_DIR = os.path.join(OUT_ROOT, "sweep")
 
 
 def summarize(seeds, total_steps) -> dict:
+    path = os.path.join(RUN_DIR, "metrics.jsonl")
+    all_records = [json.loads(line) for line in open(path) if line.strip()]
+    final_path = os.path.join(RUN_DIR, "eval.json")
+    finals = json.load(open(final_path))["lanes"] if os.path.exists(final_path) else None
     per_seed = {}
-    for seed in seeds:
-        path = os.path.join(run_dir(seed), "metrics.jsonl")
-        if not os.path.exists(path):
+    for lane, seed in enumerate(seeds):
+        records = [r for r in all_records if r.get("lane", 0) == lane]
+        if not records:
             continue
-        records = [json.loads(line) for line in open(path) if line.strip()]
         evals = [(r["env_step"], r["eval_return"]) for r in records if "eval_return" in r]
-        final_path = os.path.join(run_dir(seed), "eval.json")
-        final = json.load(open(final_path)) if os.path.exists(final_path) else None
         per_seed[seed] = {
-            "env_steps_reached": records[-1]["env_step"] if records else 0,
-            "wall_time_s": records[-1]["wall_time"] if records else 0,
-            "final_greedy_return": final["return_mean"] if final else None,
+            "env_steps_reached": records[-1]["env_step"],
+            "wall_time_s": records[-1]["wall_time"],
+            "final_greedy_return": finals[lane]["return_mean"] if finals else None,
             "last_periodic_eval": evals[-1] if evals else None,
             "eval_curve": evals,
         }
@@ -72,37 +73,34 @@ def summarize(seeds, total_steps) -> dict:
 
 def main():
     parser = argparse.ArgumentParser()
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--seeds", type=int, default=3, help="seeds 0..N-1, as vmapped lanes")
     parser.add_argument("--total-steps", type=int, default=1_000_000)
     parser.add_argument("--eval-every", type=int, default=10)
     parser.add_argument("--summarize", action="store_true")
     args, extra = parser.parse_known_args()
     if not args.summarize:
-        procs = []
-        for seed in args.seeds:
-            cmd = [
-                sys.executable,
-                "-m",
-                "jaxrl_hb.run",
-                "--algo",
-                "ddpg",
-                "--env",
-                "hopper",
-                "--seed",
-                str(seed),
-                "--total-steps",
-                str(args.total_steps),
-                "--eval-every",
-                str(args.eval_every),
-                "--out",
-                run_dir(seed),
-                *extra,
-            ]
-            log = open(run_dir(seed) + ".log", "w")
-            procs.append(subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT))
-        for p in procs:
-            p.wait()
-    summarize(args.seeds, args.total_steps)
+        os.makedirs(OUT_ROOT, exist_ok=True)
+        cmd = [
+            sys.executable,
+            "-m",
+            "jaxrl_hb.run",
+            "--algo",
+            "ddpg",
+            "--env",
+            "hopper",
+            "--seeds",
+            str(args.seeds),
+            "--total-steps",
+            str(args.total_steps),
+            "--eval-every",
+            str(args.eval_every),
+            "--out",
+            RUN_DIR,
+            *extra,
+        ]
+        with open(RUN_DIR + ".log", "w") as log:
+            subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, check=False)
+    summarize(list(range(args.seeds)), args.total_steps)
 
 
 if __name__ == "__main__":

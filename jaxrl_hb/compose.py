@@ -52,6 +52,7 @@ def build(config: RunConfig) -> Components:
         config.actor_hidden,
         config.critic_hidden,
         config.critic_layer_norm,
+        num_critics=2 if config.twin_critics else 1,
     )
     buffer = make_uniform_buffer(
         config.memory_size,

@@ -24,6 +24,8 @@ SWEEPABLE = (
     "exploration_noise",
     "learning_starts",
     "memory_size",
+    "target_noise",
+    "policy_delay",
 )
 ENVS = ("hopper",)
 
@@ -52,12 +54,16 @@ class RunConfig:
     critic_lr: float = _f(3e-4, "critic Adam learning rate, > 0")
     exploration_noise: float = _f(0.1, "std of Gaussian action noise (action units), >= 0")
     learning_starts: int = _f(10_000, "env steps of uniform random actions before learning")
+    target_noise: float = _f(0.2, "std of the smoothing noise on target actions (0: DDPG's)")
+    target_noise_clip: float = _f(0.5, "the target smoothing noise is clipped to +-this, >= 0")
+    policy_delay: int = _f(2, "actor and target updates every N critic updates (1: DDPG's)")
     # -- static settings (shapes and loop lengths) -----------------------------------
     batch_size: int = _f(256, "minibatch size per gradient update")
     memory_size: int = _f(1_000_000, "replay memory capacity, in transitions")
     actor_hidden: tuple = _f((256, 256), "actor hidden layer widths, comma separated")
     critic_hidden: tuple = _f((256, 256), "critic hidden layer widths, comma separated")
     critic_layer_norm: bool = _f(True, "LayerNorm in the critic's hidden layers")
+    twin_critics: bool = _f(True, "two critics, targets from their minimum (1 critic: DDPG's)")
     num_envs: int = _f(16, "parallel MJX envs stepped together")
     update_ratio: float = _f(
         1.0, "gradient updates per env step (updates per vector step / num_envs)"
@@ -96,6 +102,9 @@ PRESETS = {
         actor_hidden=(256,),
         critic_hidden=(512,),
         critic_layer_norm=False,
+        twin_critics=False,
+        target_noise=0.0,
+        policy_delay=1,
     ),
 }
 
@@ -146,8 +155,11 @@ def validate(config: RunConfig) -> RunConfig:
     for name in ("actor_lr", "critic_lr"):
         if not getattr(config, name) > 0:
             bad(name, "> 0")
-    if not config.exploration_noise >= 0:
-        bad("exploration_noise", ">= 0")
+    for name in ("exploration_noise", "target_noise", "target_noise_clip"):
+        if not getattr(config, name) >= 0:
+            bad(name, ">= 0")
+    if config.policy_delay < 1:
+        bad("policy_delay", "a positive integer")
     for name in ("actor_hidden", "critic_hidden"):
         widths = getattr(config, name)
         if len(widths) == 0 or any(w < 1 for w in widths):
@@ -217,6 +229,9 @@ def to_hparams(config: RunConfig) -> DDPGHParams:
         exploration_noise=jnp.float32(config.exploration_noise),
         learning_starts=jnp.int32(config.learning_starts),
         memory_size=jnp.int32(config.memory_size),
+        target_noise=jnp.float32(config.target_noise),
+        target_noise_clip=jnp.float32(config.target_noise_clip),
+        policy_delay=jnp.int32(config.policy_delay),
     )
 
 

@@ -79,8 +79,9 @@ def make_train(
 
     def learn(agent_state, buffer_state, key, hparams):
         def one_update(agent_state, update_key):
-            batch = buffer.sample(buffer_state, update_key)
-            return agent.update(agent_state, batch, hparams)
+            sample_key, agent_key = jax.random.split(update_key)
+            batch = buffer.sample(buffer_state, sample_key)
+            return agent.update(agent_state, batch, hparams, agent_key)
 
         agent_state, metrics = jax.lax.scan(
             one_update, agent_state, jax.random.split(key, updates_per_step)

@@ -8,6 +8,8 @@ from jaxrl_hb.compose import example_transition
 from jaxrl_hb.envs.probe import ConstantRewardProbe
 from jaxrl_hb.train import make_train
 
+INT_FIELDS = ("learning_starts", "memory_size", "policy_delay")
+
 
 def probe_hparams(**overrides) -> DDPGHParams:
     values = dict(
@@ -18,21 +20,35 @@ def probe_hparams(**overrides) -> DDPGHParams:
         exploration_noise=0.2,
         learning_starts=64,
         memory_size=2048,
+        target_noise=0.0,
+        target_noise_clip=0.5,
+        policy_delay=1,
     )
     values.update(overrides)
     return DDPGHParams(
         **{
-            k: jnp.asarray(v, jnp.int32 if k in ("learning_starts", "memory_size") else jnp.float32)
+            k: jnp.asarray(
+                v,
+                jnp.int32
+                if k in ("learning_starts", "memory_size", "policy_delay")
+                else jnp.float32,
+            )
             for k, v in values.items()
         }
     )
 
 
 def probe_trainer(
-    penalty=0.0, num_envs=4, steps_per_chunk=25, updates_per_step=4, memory=2048, batch=32
+    penalty=0.0,
+    num_envs=4,
+    steps_per_chunk=25,
+    updates_per_step=4,
+    memory=2048,
+    batch=32,
+    num_critics=1,
 ):
     env = ConstantRewardProbe(num_envs=num_envs, penalty=penalty)
-    agent = make_ddpg(env.obs_dim, env.action_dim, (32,), (32, 32))
+    agent = make_ddpg(env.obs_dim, env.action_dim, (32,), (32, 32), num_critics=num_critics)
     buffer = make_uniform_buffer(
         memory, batch, num_envs, example_transition(env.obs_dim, env.action_dim)
     )

@@ -10,7 +10,7 @@ class Agent(NamedTuple):
     init(key, hparams) -> agent_state
     act(agent_state, obs [envs, obs_dim], key, hparams, env_step) -> action [envs, ...]
     greedy(agent_state, obs [envs, obs_dim]) -> action [envs, ...]
-    update(agent_state, batch (Transition, leaves [batch, ...]), hparams)
+    update(agent_state, batch (Transition, leaves [batch, ...]), hparams, key)
         -> (agent_state, metrics: dict of scalars)
     """
 

@@ -1,8 +1,12 @@
-"""DDPG (Lillicrap et al. 2016; the paper's Algorithm 2) as pure functions.
+"""DDPG (Lillicrap et al. 2016; the paper's Algorithm 2) as pure functions, with TD3's
+three fixes for value over-estimation available as options (Fujimoto et al. 2018).
 
-Critic: minimise (y - Q(s, a))^2 with y = r + gamma * (1 - terminated) * Q'(s', mu'(s')).
-Actor: maximise Q(s, mu(s)). Targets follow by Polyak averaging with rate tau.
-Truncated episodes bootstrap (only `terminated` cuts the target).
+Critic: minimise (y - Q_i(s, a))^2 for each of `num_critics` critics, with
+  y = r + gamma * (1 - terminated) * min_i Q'_i(s', clip(mu'(s') + eps)),
+  eps = clip(N(0, target_noise^2), -target_noise_clip, target_noise_clip).
+Actor: maximise Q_0(s, mu(s)), every `policy_delay`-th update, when targets also move
+by Polyak averaging with rate tau. Plain DDPG is num_critics=1, target_noise=0,
+policy_delay=1. Truncated episodes bootstrap (only `terminated` cuts the target).
 """
 
 from collections.abc import Sequence
@@ -29,14 +33,17 @@ class DDPGHParams:
     exploration_noise: chex.Array  # std of Gaussian action noise, in action units
     learning_starts: chex.Array  # env steps of uniform random actions before the policy acts
     memory_size: chex.Array  # live replay capacity (<= the allocation); read by the loop
+    target_noise: chex.Array  # std of the noise on target actions (0: plain DDPG)
+    target_noise_clip: chex.Array  # that noise is clipped to +-this
+    policy_delay: chex.Array  # int: actor and targets move every N-th critic update
 
 
 @struct.dataclass
 class DDPGState:
     actor_params: PyTree
-    critic_params: PyTree
+    critic_params: PyTree  # leaves [num_critics, ...]
     target_actor_params: PyTree
-    target_critic_params: PyTree
+    target_critic_params: PyTree  # leaves [num_critics, ...]
     actor_opt_state: PyTree
     critic_opt_state: PyTree
     updates: chex.Array  # int32 scalar: gradient updates done
@@ -51,24 +58,34 @@ def _apply_lr(updates: PyTree, lr: chex.Array) -> PyTree:
     return jax.tree.map(lambda u: -lr * u, updates)
 
 
+def _select(pred: chex.Array, on_true: PyTree, on_false: PyTree) -> PyTree:
+    return jax.tree.map(lambda a, b: jnp.where(pred, a, b), on_true, on_false)
+
+
 def soft_update(target: PyTree, online: PyTree, tau: chex.Array) -> PyTree:
     """Polyak averaging: target <- tau * online + (1 - tau) * target."""
     return jax.tree.map(lambda t, o: tau * o + (1.0 - tau) * t, target, online)
 
 
+def ensemble_q(critic, critic_params, obs, action) -> chex.Array:
+    """Q of every critic in the ensemble: [num_critics, batch]."""
+    return jax.vmap(lambda p: critic.apply(p, obs, action))(critic_params)
+
+
 def critic_loss(critic_params, critic, target_q, batch: Transition):
-    """Mean squared Bellman error against fixed targets. target_q: [batch]."""
-    q = critic.apply(critic_params, batch.obs, batch.action)
-    return jnp.mean(jnp.square(q - target_q)), q
+    """Sum over critics of the mean squared Bellman error to fixed targets [batch]."""
+    q = ensemble_q(critic, critic_params, batch.obs, batch.action)
+    return jnp.sum(jnp.mean(jnp.square(q - target_q[None]), axis=-1)), q[0]
 
 
 def actor_loss(actor_params, actor, critic, critic_params, obs):
-    """-Q(s, mu(s)) averaged over the batch (deterministic policy gradient)."""
-    return -jnp.mean(critic.apply(critic_params, obs, actor.apply(actor_params, obs)))
+    """-Q_0(s, mu(s)) averaged over the batch (deterministic policy gradient)."""
+    first_critic = jax.tree.map(lambda x: x[0], critic_params)
+    return -jnp.mean(critic.apply(first_critic, obs, actor.apply(actor_params, obs)))
 
 
 def td_target(batch: Transition, next_q: chex.Array, gamma: chex.Array) -> chex.Array:
-    """y = r + gamma * (1 - terminated) * Q'(s', mu'(s')). [batch]."""
+    """y = r + gamma * (1 - terminated) * Q'(s', a'). [batch]."""
     return batch.reward + gamma * (1.0 - batch.terminated.astype(jnp.float32)) * next_q
 
 
@@ -80,6 +97,7 @@ def make_ddpg(
     critic_layer_norm: bool = False,
     action_low: float = -1.0,
     action_high: float = 1.0,
+    num_critics: int = 1,
 ) -> Agent:
     """Build DDPG's pure functions for the given (static) network shapes."""
     actor = Actor(tuple(actor_hidden), action_dim, action_low, action_high)
@@ -91,7 +109,8 @@ def make_ddpg(
         obs = jnp.zeros((1, obs_dim))
         action = jnp.zeros((1, action_dim))
         actor_params = actor.init(actor_key, obs)
-        critic_params = critic.init(critic_key, obs, action)
+        critic_keys = jax.random.split(critic_key, num_critics)
+        critic_params = jax.vmap(lambda k: critic.init(k, obs, action))(critic_keys)
         return DDPGState(
             actor_params=actor_params,
             critic_params=critic_params,
@@ -116,9 +135,18 @@ def make_ddpg(
         policy_action = jnp.clip(greedy(state, obs) + noise, action_low, action_high)
         return jnp.where(env_step < hparams.learning_starts, random_action, policy_action)
 
-    def update(state: DDPGState, batch: Transition, hparams: DDPGHParams):
+    def update(state: DDPGState, batch: Transition, hparams: DDPGHParams, key: chex.PRNGKey):
+        """One critic step (and, every policy_delay-th call, actor and target steps).
+
+        key drives the target-policy smoothing noise.
+        """
         next_action = actor.apply(state.target_actor_params, batch.next_obs)
-        next_q = critic.apply(state.target_critic_params, batch.next_obs, next_action)
+        eps = hparams.target_noise * jax.random.normal(key, next_action.shape)
+        eps = jnp.clip(eps, -hparams.target_noise_clip, hparams.target_noise_clip)
+        next_action = jnp.clip(next_action + eps, action_low, action_high)
+        next_q = jnp.min(
+            ensemble_q(critic, state.target_critic_params, batch.next_obs, next_action), axis=0
+        )
         target_q = jax.lax.stop_gradient(td_target(batch, next_q, hparams.gamma))
 
         (c_loss, q), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(
@@ -132,18 +160,29 @@ def make_ddpg(
         a_loss, a_grads = jax.value_and_grad(actor_loss)(
             state.actor_params, actor, critic, critic_params, batch.obs
         )
-        a_updates, actor_opt_state = _adam.update(a_grads, state.actor_opt_state)
-        actor_params = optax.apply_updates(
+        a_updates, new_actor_opt_state = _adam.update(a_grads, state.actor_opt_state)
+        new_actor_params = optax.apply_updates(
             state.actor_params, _apply_lr(a_updates, hparams.actor_lr)
         )
-
+        # Delayed policy updates: the actor and both targets move on every N-th update.
+        move = (state.updates + 1) % hparams.policy_delay == 0
+        actor_params = _select(move, new_actor_params, state.actor_params)
+        actor_opt_state = _select(move, new_actor_opt_state, state.actor_opt_state)
+        target_actor = _select(
+            move,
+            soft_update(state.target_actor_params, actor_params, hparams.tau),
+            state.target_actor_params,
+        )
+        target_critic = _select(
+            move,
+            soft_update(state.target_critic_params, critic_params, hparams.tau),
+            state.target_critic_params,
+        )
         new_state = DDPGState(
             actor_params=actor_params,
             critic_params=critic_params,
-            target_actor_params=soft_update(state.target_actor_params, actor_params, hparams.tau),
-            target_critic_params=soft_update(
-                state.target_critic_params, critic_params, hparams.tau
-            ),
+            target_actor_params=target_actor,
+            target_critic_params=target_critic,
             actor_opt_state=actor_opt_state,
             critic_opt_state=critic_opt_state,
             updates=state.updates + 1,

@@ -69,17 +69,17 @@ class Progress:
     Rates are over the chunks since the first one, so compilation is not counted.
     """
 
-    def __init__(self, total_steps: int, label: str, stream=sys.stderr, window: int = 10):
+    def __init__(self, total_steps: int, label: str, stream=None, window: int = 10):
         self.total_steps = total_steps
         self.label = label
-        self.stream = stream
+        self.stream = stream  # None: whatever sys.stderr is at print time
         self.window = window
         self._recent_returns: list[float] = []
         self._start = None  # (time, env_step, updates) after the first (compiling) chunk
         self._updates = 0
 
     def say(self, message: str) -> None:
-        print(f"[{self.label}] {message}", file=self.stream, flush=True)
+        print(f"[{self.label}] {message}", file=self.stream or sys.stderr, flush=True)
 
     def update(self, record: dict) -> str:
         now = time.perf_counter()

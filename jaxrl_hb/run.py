@@ -17,6 +17,7 @@ from jaxrl_hb.config import ConfigError, RunConfig, allocation, validate, valida
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,7 +72,7 @@ class StopRequest:
     def __init__(self, say):
         self.signal_name = None
         self._say = say
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        for sig in STOP_SIGNALS:
             signal.signal(sig, self._handle)
 
     def _handle(self, signum, frame):
@@ -220,11 +221,16 @@ def train_run(plan: Plan) -> int:
 
 
 def main(argv=None) -> int:
+    # Handlers installed by a run are undone afterwards, for callers that run in-process.
+    previous = {sig: signal.getsignal(sig) for sig in STOP_SIGNALS}
     try:
         return train_run(prepare(argv))
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 if __name__ == "__main__":

@@ -158,4 +158,5 @@ def test_paper_preset_is_table_ii():
     cfg = parse_config(["--preset", "paper"])
     assert (cfg.actor_lr, cfg.critic_lr, cfg.gamma, cfg.tau) == (1e-3, 1e-3, 0.99, 1e-3)
     assert (cfg.memory_size, cfg.batch_size) == (200_000, 32)
+    assert (cfg.twin_critics, cfg.target_noise, cfg.policy_delay) == (False, 0.0, 1)  # DDPG
     assert parse_config(["--preset", "paper", "--gamma", "0.8"]).gamma == 0.8  # flags win

@@ -40,7 +40,7 @@ def baseline_rate(config, steps: int, repeats: int, seed: int = 0):
     act = jax.jit(agent.act)
     update = jax.jit(agent.update)
     rng = np.random.default_rng(seed)
-    key = jax.random.key(seed)
+    key, update_base_key = jax.random.split(jax.random.key(seed))
     state = {"agent": agent.init(key, hparams), "obs": obs, "pos": 0, "size": 0, "step": 0}
 
     def one_step():
@@ -59,7 +59,8 @@ def baseline_rate(config, steps: int, repeats: int, seed: int = 0):
         if s["size"] >= batch:
             idx = rng.integers(0, s["size"], batch)
             sample = Transition(**{k: jnp.asarray(v[idx]) for k, v in store.items()})
-            s["agent"], metrics = update(s["agent"], sample, hparams)
+            update_key = jax.random.fold_in(update_base_key, s["step"])
+            s["agent"], metrics = update(s["agent"], sample, hparams, update_key)
             jax.block_until_ready(metrics)
 
     for _ in range(batch + 10):  # fill one batch and compile

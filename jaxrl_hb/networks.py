@@ -1,4 +1,4 @@
-"""Flax modules: MLP actor and critic for continuous control."""
+"""Flax modules: MLP actor and critic for continuous control, Q-networks for DQN."""
 
 from collections.abc import Sequence
 
@@ -49,3 +49,34 @@ class Critic(nn.Module):
     def __call__(self, obs, action):
         x = jnp.concatenate([obs, action], axis=-1)
         return MLP(self.hidden, 1, self.layer_norm)(x)[..., 0]
+
+
+class NatureQNetwork(nn.Module):
+    """The paper's (and Mnih et al. 2015's) DQN: 3 conv + 2 dense layers.
+
+    uint8 stacks [..., 4, 84, 84] -> Q-values [..., num_actions]. Frames are scaled to
+    [0, 1] here so replay and the host bridge can stay uint8.
+    """
+
+    num_actions: int
+
+    @nn.compact
+    def __call__(self, obs):
+        x = jnp.moveaxis(obs.astype(jnp.float32) / 255.0, -3, -1)  # NCHW -> NHWC
+        x = nn.relu(nn.Conv(32, (8, 8), strides=(4, 4), padding="VALID")(x))
+        x = nn.relu(nn.Conv(64, (4, 4), strides=(2, 2), padding="VALID")(x))
+        x = nn.relu(nn.Conv(64, (3, 3), strides=(1, 1), padding="VALID")(x))
+        x = x.reshape(x.shape[:-3] + (-1,))
+        x = nn.relu(nn.Dense(512)(x))
+        return nn.Dense(self.num_actions)(x)
+
+
+class MLPQNetwork(nn.Module):
+    """Q-values from flat observations: [..., obs_dim] -> [..., num_actions] (probe MDPs)."""
+
+    hidden: Sequence[int]
+    num_actions: int
+
+    @nn.compact
+    def __call__(self, obs):
+        return MLP(self.hidden, self.num_actions)(obs.astype(jnp.float32))

@@ -12,6 +12,7 @@ class Agent(NamedTuple):
     greedy(agent_state, obs [envs, obs_dim]) -> action [envs, ...]
     update(agent_state, batch (Transition, leaves [batch, ...]), hparams, key)
         -> (agent_state, metrics: dict of scalars)
+    exploration(hparams, env_step) -> scalar, logged as "epsilon" (None: nothing logged)
     """
 
     init: Callable
@@ -19,3 +20,4 @@ class Agent(NamedTuple):
     greedy: Callable
     update: Callable
     metric_names: tuple[str, ...]
+    exploration: Callable | None = None

@@ -1,5 +1,6 @@
 """Probe envs with known answers, for testing agents and the loop in seconds.
 
+`ChainProbe`: a discrete chain MDP with exact Q* for DQN (below).
 `ConstantRewardProbe`: obs are Gaussian noise (uninformative), reward is
 `1 - penalty * |a - target|^2`, episodes never terminate and are truncated after
 `max_episode_steps`. With bootstrapping through truncation the optimal critic is
@@ -47,3 +48,63 @@ class ConstantRewardProbe:
         )
         # Obs are i.i.d. noise, so the first obs of a new episode is just the next draw.
         return EnvState(physics=(), obs=next_obs, final_obs=next_obs, key=key, **stats)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ChainProbe:
+    """A chain of `length` states with discrete actions 0 (left) and 1 (right).
+
+    Obs are one-hot states. Right from the last-but-one state reaches the goal: reward 1,
+    terminated. Every other step gives 0. Episodes start in a uniformly random non-goal
+    state, so every state is visited. Exact optimal values, for s in 0..length-2:
+        Q*(s, right) = gamma ** (length - 2 - s)
+        Q*(s, left)  = gamma * Q*(max(s - 1, 0), right)
+    """
+
+    num_envs: int
+    length: int = 5
+    max_episode_steps: int = 50
+    num_actions: int = 2
+
+    @property
+    def obs_dim(self) -> int:
+        return self.length
+
+    def optimal_q(self, gamma: float):
+        """[length - 1, 2] exact Q* of the non-goal states."""
+        right = [gamma ** (self.length - 2 - s) for s in range(self.length - 1)]
+        left = [gamma * right[max(s - 1, 0)] for s in range(self.length - 1)]
+        return jnp.stack([jnp.array(left), jnp.array(right)], axis=1)
+
+    def _start(self, key):
+        return jax.random.randint(key, (self.num_envs,), 0, self.length - 1)
+
+    def _obs(self, position):
+        return jax.nn.one_hot(position, self.length)
+
+    def reset(self, key: chex.PRNGKey) -> EnvState:
+        key, start_key = jax.random.split(key)
+        position = self._start(start_key)
+        obs = self._obs(position)
+        return EnvState(
+            physics=position,
+            obs=obs,
+            final_obs=obs,
+            key=key,
+            **zeros_like_episode_stats(self.num_envs),
+        )
+
+    def step(self, state: EnvState, action: chex.Array) -> EnvState:
+        key, start_key = jax.random.split(state.key)
+        moved = jnp.clip(state.physics + jnp.where(action == 1, 1, -1), 0, self.length - 1)
+        terminated = moved == self.length - 1
+        reward = terminated.astype(jnp.float32)
+        stats, done = advance_episode_stats(state, reward, terminated, self.max_episode_steps)
+        position = jnp.where(done, self._start(start_key), moved)
+        return EnvState(
+            physics=position,
+            obs=self._obs(position),
+            final_obs=self._obs(moved),
+            key=key,
+            **stats,
+        )

@@ -1,0 +1,125 @@
+"""DQN (Mnih et al. 2015; the paper's Algorithm 1) as pure functions.
+
+Loss: Huber(Q(s, a) - y) averaged over the batch, with
+  y = r + gamma * (1 - terminated) * Q'(s', argmax_a' Q(s', a'))   (double DQN), or
+  y = r + gamma * (1 - terminated) * max_a' Q'(s', a')             (the paper's DQN).
+The target network Q' is a copy of Q refreshed every `target_update_every` updates.
+Actions are epsilon-greedy, epsilon falling linearly from `epsilon_start` to
+`epsilon_end` over the first `explore_steps` env steps (the paper: 1 -> 0.1 over 800k).
+"""
+
+import chex
+import jax
+import jax.numpy as jnp
+import optax
+from flax import linen as nn
+from flax import struct
+
+from jaxrl_hb.agents import Agent
+from jaxrl_hb.agents.ddpg import _apply_lr, _select
+from jaxrl_hb.types import PyTree, Transition
+
+# Adam's epsilon from Dopamine's DQN (1.5e-4, i.e. 0.01 / batch 32): the default 1e-8
+# makes early updates of rarely rewarded Atari Q-values needlessly jumpy.
+ADAM_EPS = 1.5e-4
+
+
+@struct.dataclass
+class DQNHParams:
+    """Sweepable hyperparameters: every field is an array leaf (scalar per lane)."""
+
+    gamma: chex.Array
+    lr: chex.Array
+    epsilon_start: chex.Array
+    epsilon_end: chex.Array
+    explore_steps: chex.Array  # int: env steps over which epsilon falls
+    learning_starts: chex.Array  # int: env steps before the first update
+    memory_size: chex.Array  # int: live replay capacity in transitions; read by the loop
+    target_update_every: chex.Array  # int: gradient updates between target copies
+
+
+@struct.dataclass
+class DQNState:
+    params: PyTree
+    target_params: PyTree
+    opt_state: PyTree
+    updates: chex.Array  # int32 scalar
+
+
+_adam = optax.scale_by_adam(eps=ADAM_EPS)
+
+
+def epsilon_at(hparams: DQNHParams, env_step: chex.Array) -> chex.Array:
+    """Linear decay from epsilon_start to epsilon_end over explore_steps, then flat."""
+    frac = jnp.clip(env_step / jnp.maximum(hparams.explore_steps, 1), 0.0, 1.0)
+    return hparams.epsilon_start + frac * (hparams.epsilon_end - hparams.epsilon_start)
+
+
+def td_loss(params, q_network, batch: Transition, target_q: chex.Array):
+    """Mean Huber loss between Q(s, a) and fixed targets [batch]; aux: Q(s, a)."""
+    q_all = q_network.apply(params, batch.obs)  # [batch, actions]
+    q = jnp.take_along_axis(q_all, batch.action[:, None], axis=-1)[:, 0]
+    return jnp.mean(optax.huber_loss(q, target_q)), q
+
+
+def make_dqn(q_network: nn.Module, obs_example: chex.Array, num_actions: int, double: bool = True):
+    """Build DQN's pure functions for a Q-network mapping obs [..., *obs_shape] -> [..., A].
+
+    obs_example: one observation without batch axis (shape and dtype for init).
+    """
+
+    def init(key: chex.PRNGKey, hparams: DQNHParams) -> DQNState:
+        del hparams
+        params = q_network.init(key, obs_example[None])
+        return DQNState(
+            params=params,
+            target_params=params,
+            opt_state=_adam.init(params),
+            updates=jnp.zeros((), jnp.int32),
+        )
+
+    def greedy(state: DQNState, obs: chex.Array) -> chex.Array:
+        return jnp.argmax(q_network.apply(state.params, obs), axis=-1).astype(jnp.int32)
+
+    def act(state: DQNState, obs, key, hparams: DQNHParams, env_step) -> chex.Array:
+        """Epsilon-greedy actions [envs] for obs [envs, ...]."""
+        explore_key, action_key = jax.random.split(key)
+        n = obs.shape[0]
+        random_action = jax.random.randint(action_key, (n,), 0, num_actions, jnp.int32)
+        explore = jax.random.uniform(explore_key, (n,)) < epsilon_at(hparams, env_step)
+        return jnp.where(explore, random_action, greedy(state, obs))
+
+    def update(state: DQNState, batch: Transition, hparams: DQNHParams, key: chex.PRNGKey):
+        del key  # DQN's update is deterministic given the batch
+        next_target_q = q_network.apply(state.target_params, batch.next_obs)  # [batch, A]
+        if double:
+            next_action = jnp.argmax(q_network.apply(state.params, batch.next_obs), axis=-1)
+        else:
+            next_action = jnp.argmax(next_target_q, axis=-1)
+        next_q = jnp.take_along_axis(next_target_q, next_action[:, None], axis=-1)[:, 0]
+        not_done = 1.0 - batch.terminated.astype(jnp.float32)
+        target_q = jax.lax.stop_gradient(batch.reward + hparams.gamma * not_done * next_q)
+
+        (loss, q), grads = jax.value_and_grad(td_loss, has_aux=True)(
+            state.params, q_network, batch, target_q
+        )
+        updates, opt_state = _adam.update(grads, state.opt_state)
+        params = optax.apply_updates(state.params, _apply_lr(updates, hparams.lr))
+        count = state.updates + 1
+        refresh = count % hparams.target_update_every == 0
+        new_state = DQNState(
+            params=params,
+            target_params=_select(refresh, params, state.target_params),
+            opt_state=opt_state,
+            updates=count,
+        )
+        return new_state, {"loss": loss, "q_mean": jnp.mean(q)}
+
+    return Agent(
+        init=init,
+        act=act,
+        greedy=greedy,
+        update=update,
+        metric_names=("loss", "q_mean"),
+        exploration=epsilon_at,
+    )

@@ -1,0 +1,192 @@
+"""Host-side Atari envs: numpy in, numpy out, stepped by the jitted loop through `host.py`.
+
+`BreakoutHost` wraps ale-py's C++ `AtariVectorEnv` (84x84 greyscale, 4-frame stacks, frame
+skip 4 with max-pooling, up to 30 no-ops and FIRE at reset) and adds what DQN needs on
+top: loss of a life ends the *training* episode (`terminated`) while the game goes on,
+rewards come back unclipped (the loop clips them for learning), and the full 5-life game
+score and length are reported when a game ends.
+
+Auto-reset is ALE's NEXT_STEP mode: the step after a game ends ignores its action and
+returns the first obs of a new game with `first=True`. The replay (`frame_replay.py`)
+uses `first` to keep stacks within one game and to skip that non-transition.
+
+`CountingHost` is a deterministic stand-in with the same interface and no ALE; it counts
+calls and encodes (env, step) in its frames so tests can prove the bridge never drops,
+repeats or reorders a step.
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+
+FRAME_SHAPE = (84, 84)
+STACK = 4
+# ALE's Breakout action set: NOOP, FIRE, RIGHT, LEFT.
+BREAKOUT_ACTIONS = 4
+# One seed range per lane, so lanes x envs envs all start from different games.
+SEEDS_PER_LANE = 10_000
+
+
+class HostStep(NamedTuple):
+    """One vector step as numpy arrays, leading axis [envs]."""
+
+    obs: np.ndarray  # uint8 [envs, 4, 84, 84]: stack the agent acts on next
+    reward: np.ndarray  # float32 [envs]: unclipped game reward of the step
+    terminated: np.ndarray  # bool [envs]: life lost or game over (no bootstrap)
+    truncated: np.ndarray  # bool [envs]: game cut at the frame limit (bootstrap)
+    first: np.ndarray  # bool [envs]: obs is the first of a new game
+    game_over: np.ndarray  # bool [envs]: a game ended at this step
+    game_score: np.ndarray  # float32 [envs]: its unclipped score (0 where none ended)
+    game_length: np.ndarray  # int32 [envs]: its length in agent steps (0 where none)
+
+
+def host_seeds(lane_seeds, envs_per_lane: int) -> np.ndarray:
+    """One seed per env, lanes apart: lane seed s, env e -> s * SEEDS_PER_LANE + e."""
+    if envs_per_lane > SEEDS_PER_LANE:
+        raise ValueError(f"at most {SEEDS_PER_LANE} envs per lane")
+    lane_seeds = np.asarray(lane_seeds, np.int64)[:, None]
+    return (lane_seeds * SEEDS_PER_LANE + np.arange(envs_per_lane)[None]).reshape(-1)
+
+
+class _GameBook:
+    """Running score/length of every env's current game, and life counts."""
+
+    def __init__(self, num_envs: int):
+        self.score = np.zeros(num_envs, np.float32)
+        self.length = np.zeros(num_envs, np.int32)
+        self.lives = np.zeros(num_envs, np.int32)
+        self.first = np.ones(num_envs, bool)
+
+    def advance(self, reward, lives, game_ended, truncated, starting):
+        """Book one step; `starting`: this step was the auto-reset (not an agent step)."""
+        life_lost = (lives < self.lives) & ~starting
+        self.score = np.where(starting, 0.0, self.score + reward).astype(np.float32)
+        self.length = np.where(starting, 0, self.length + 1).astype(np.int32)
+        over = game_ended | truncated
+        game_score = np.where(over, self.score, 0.0).astype(np.float32)
+        game_length = np.where(over, self.length, 0).astype(np.int32)
+        self.lives = lives.astype(np.int32)
+        self.first = starting
+        terminated = (life_lost | game_ended) & ~starting
+        return terminated, over, game_score, game_length
+
+
+class BreakoutHost:
+    """`num_envs` Breakout games in ALE's C++ threads."""
+
+    num_actions = BREAKOUT_ACTIONS
+
+    def __init__(self, num_envs: int, num_threads: int = 0, max_frames: int = 108_000):
+        from ale_py.vector_env import AtariVectorEnv
+
+        self.num_envs = num_envs
+        self._env = AtariVectorEnv(
+            game="breakout",
+            num_envs=num_envs,
+            num_threads=num_threads,
+            max_num_frames_per_episode=max_frames,
+            reward_clipping=False,  # the game score is logged; the loop clips for learning
+            episodic_life=False,  # life loss is turned into `terminated` here instead
+            autoreset_mode="NextStep",
+            repeat_action_probability=0.0,
+        )
+        self._book = _GameBook(num_envs)
+        self._pending_reset = np.zeros(num_envs, bool)
+
+    def reset(self, seeds: np.ndarray) -> np.ndarray:
+        """Start a new game in every env; seeds int [envs]. Returns obs uint8 [envs,4,84,84]."""
+        obs, info = self._env.reset(seed=np.asarray(seeds, np.int64))
+        self._book = _GameBook(self.num_envs)
+        self._book.lives = info["lives"].astype(np.int32)
+        self._pending_reset[:] = False
+        return obs
+
+    def step(self, actions: np.ndarray) -> HostStep:
+        obs, reward, game_ended, truncated, info = self._env.step(np.asarray(actions, np.int32))
+        starting = self._pending_reset.copy()  # ALE reset these envs in this step
+        terminated, over, score, length = self._book.advance(
+            reward.astype(np.float32), info["lives"], game_ended, truncated, starting
+        )
+        self._pending_reset = over
+        return HostStep(
+            obs=obs,
+            reward=np.where(starting, 0.0, reward).astype(np.float32),
+            terminated=terminated,
+            truncated=truncated & ~starting,
+            first=starting,
+            game_over=over,
+            game_score=score,
+            game_length=length,
+        )
+
+    def close(self) -> None:
+        self._env.close()
+
+
+class CountingHost:
+    """A deterministic host env for tests: same interface as `BreakoutHost`, no ALE.
+
+    Frame pixel values are `(seed + t) % 251` for env step t of the current game, so a
+    stack tells which steps it came from. Each game lasts `game_length` steps with a life
+    lost every `life_every` steps; the reward is the action taken (to check ordering).
+    `calls` counts steps, `actions` records every action array received.
+    """
+
+    num_actions = BREAKOUT_ACTIONS
+
+    def __init__(self, num_envs: int, game_length: int = 7, life_every: int = 3):
+        self.num_envs = num_envs
+        self.game_length = game_length
+        self.life_every = life_every
+        self.calls = 0
+        self.actions: list[np.ndarray] = []
+
+    def _frame(self, value):
+        return np.broadcast_to(
+            (value % 251).astype(np.uint8)[:, None, None], (self.num_envs,) + FRAME_SHAPE
+        )
+
+    def _obs(self):
+        return np.stack(self._stack, axis=1).copy()
+
+    def reset(self, seeds: np.ndarray) -> np.ndarray:
+        self.seeds = np.asarray(seeds, np.int64)
+        self.t = np.zeros(self.num_envs, np.int64)
+        self.lives = np.full(self.num_envs, 5)
+        zero = np.zeros((self.num_envs,) + FRAME_SHAPE, np.uint8)
+        self._stack = [zero, zero, zero, self._frame(self.seeds)]
+        self._pending_reset = np.zeros(self.num_envs, bool)
+        self._book = _GameBook(self.num_envs)
+        self._book.lives = self.lives.copy()
+        return self._obs()
+
+    def step(self, actions: np.ndarray) -> HostStep:
+        actions = np.asarray(actions)
+        self.calls += 1
+        self.actions.append(actions.copy())
+        starting = self._pending_reset.copy()
+        self.t = np.where(starting, 0, self.t + 1)
+        self.lives = np.where(starting, 5, 5 - self.t // self.life_every)
+        game_ended = (self.t >= self.game_length) & ~starting
+        new_frame = self._frame(self.seeds + self.t)
+        zero = np.zeros_like(new_frame)
+        fresh = starting[:, None, None]
+        self._stack = [np.where(fresh, zero, f) for f in self._stack[1:]] + [new_frame]
+        reward = np.where(starting, 0.0, actions.astype(np.float32))
+        terminated, over, score, length = self._book.advance(
+            reward, self.lives, game_ended, np.zeros(self.num_envs, bool), starting
+        )
+        self._pending_reset = over
+        return HostStep(
+            obs=self._obs(),
+            reward=reward.astype(np.float32),
+            terminated=terminated,
+            truncated=np.zeros(self.num_envs, bool),
+            first=starting,
+            game_over=over,
+            game_score=score,
+            game_length=length,
+        )
+
+    def close(self) -> None:
+        pass

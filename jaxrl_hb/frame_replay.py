@@ -1,0 +1,179 @@
+"""Replay for Atari that stores every frame once, as uint8, and rebuilds stacks on sampling.
+
+Storing each transition's 4-frame obs and next obs takes 8 frames per step (56 GB for 1M
+steps); this buffer keeps one 84x84 frame per env step (7 GB for 1M) plus the action,
+reward, `terminated` and `first` flags of that step, in a ring over time:
+
+    slot t, env e:  frame = newest frame of obs_t,  a_t, r_t, terminated_t, first_t
+
+A transition at slot t is (stack(t), a_t, r_t, stack(t + 1), terminated_t) where
+stack(t) = frames t-3..t, with every frame from before the most recent `first` in that
+window set to zero (ALE pads a new game's stack with zeros, so replayed stacks equal the
+ones the agent acted on). Slot t is not a transition when step t was ALE's auto-reset
+(`first_{t+1}`): the sampler then takes a neighbour, which always is one.
+
+`make_frame_buffer` returns a `ReplayBuffer(init, add, sample)` like `buffers.py`'s, with
+the live capacity a state leaf so sweep lanes can wrap at their own memory size.
+"""
+
+from typing import NamedTuple
+
+import chex
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from jaxrl_hb.buffers import BufferState, ReplayBuffer
+from jaxrl_hb.envs.atari import FRAME_SHAPE, STACK
+from jaxrl_hb.types import Transition
+
+# Slots t-3 .. t+1: the frames behind one transition's obs and next obs.
+WINDOW = STACK + 1
+# Unsampleable slots: the 3 oldest (their stack reaches past the ring) and the newest
+# (its next frame is not written yet).
+RESERVED_SLOTS = STACK
+
+
+@struct.dataclass
+class FrameItem:
+    """What one vector env step writes: leading axis [envs]."""
+
+    frame: chex.Array  # uint8 [envs, 84, 84]: newest frame of the obs acted on
+    action: chex.Array  # int [envs]
+    reward: chex.Array  # float32 [envs] (already clipped for learning)
+    terminated: chex.Array  # bool [envs]
+    first: chex.Array  # bool [envs]: the obs acted on is a new game's first
+
+
+def frame_item_example(num_envs: int) -> FrameItem:
+    return FrameItem(
+        frame=jnp.zeros((num_envs,) + FRAME_SHAPE, jnp.uint8),
+        action=jnp.zeros((num_envs,), jnp.uint8),
+        reward=jnp.zeros((num_envs,), jnp.float32),
+        terminated=jnp.zeros((num_envs,), bool),
+        first=jnp.zeros((num_envs,), bool),
+    )
+
+
+def frame_buffer_nbytes(max_capacity: int, num_envs: int) -> int:
+    """Bytes allocated for `max_capacity` transitions written `num_envs` at a time."""
+    slots = max_capacity // num_envs
+    return sum(
+        slots * x.size * x.dtype.itemsize for x in jax.tree.leaves(frame_item_example(num_envs))
+    )
+
+
+class SlotIndex(NamedTuple):
+    time: chex.Array  # int32 [batch]: ring slot t of the transition
+    env: chex.Array  # int32 [batch]
+
+
+def _keep_mask(firsts: chex.Array) -> chex.Array:
+    """firsts bool [batch, STACK] of a stack's slots -> keep bool [batch, STACK].
+
+    Frame j survives when no later slot of the stack starts a new game.
+    """
+    later = jnp.cumsum(firsts[:, ::-1].astype(jnp.int32), axis=1)[:, ::-1]  # sum over j..end
+    later_after = jnp.concatenate([later[:, 1:], jnp.zeros_like(later[:, :1])], axis=1)
+    return later_after == 0
+
+
+def make_frame_buffer(max_capacity: int, batch_size: int, num_envs: int) -> ReplayBuffer:
+    """A frame ring of `max_capacity // num_envs` time slots x `num_envs` envs.
+
+    add(state, FrameItem) writes one time slot; sample(state, key) -> Transition with
+    obs/next_obs uint8 [batch, 4, 84, 84], action int32 [batch], reward float32,
+    terminated bool. The buffer needs more than STACK + 1 filled slots to sample.
+    """
+    max_slots = max_capacity // num_envs
+    if max_slots <= 2 * WINDOW:
+        raise ValueError(
+            f"memory_size={max_capacity} holds only {max_slots} steps of {num_envs} envs; "
+            f"need more than {2 * WINDOW}"
+        )
+    if batch_size > max_capacity:
+        raise ValueError(f"batch_size={batch_size} is larger than the replay memory {max_capacity}")
+    example = frame_item_example(num_envs)
+
+    def init(capacity=None) -> BufferState:
+        data = jax.tree.map(lambda x: jnp.zeros((max_slots,) + x.shape, x.dtype), example)
+        slots = max_slots if capacity is None else jnp.asarray(capacity) // num_envs
+        return BufferState(
+            data=data,
+            position=jnp.zeros((), jnp.int32),
+            size=jnp.zeros((), jnp.int32),
+            capacity=jnp.asarray(slots, jnp.int32),
+        )
+
+    def add(state: BufferState, item: FrameItem) -> BufferState:
+        item = item.replace(action=item.action.astype(jnp.uint8))
+        data = jax.tree.map(lambda buf, x: buf.at[state.position].set(x), state.data, item)
+        return state.replace(
+            data=data,
+            position=(state.position + 1) % state.capacity,
+            size=jnp.minimum(state.size + 1, state.capacity),
+        )
+
+    def slot_of_age(state: BufferState, age: chex.Array) -> chex.Array:
+        """Slot of the transition `age` steps before the newest complete one."""
+        return (state.position - 2 - age) % state.capacity
+
+    def num_sampleable(state: BufferState) -> chex.Array:
+        return jnp.maximum(state.size - RESERVED_SLOTS, 1)
+
+    def is_transition(state: BufferState, index: SlotIndex) -> chex.Array:
+        """bool [batch]: slot t holds a transition (step t was not ALE's auto-reset)."""
+        next_slot = (index.time + 1) % state.capacity
+        return ~state.data.first[next_slot, index.env]
+
+    def transition_at(state: BufferState, index: SlotIndex) -> Transition:
+        offsets = jnp.arange(-(STACK - 1), 2)  # t-3 .. t+1
+        slots = (index.time[:, None] + offsets[None]) % state.capacity  # [batch, WINDOW]
+        envs = index.env[:, None]
+        frames = state.data.frame[slots, envs]  # [batch, WINDOW, 84, 84]
+        firsts = state.data.first[slots, envs]  # [batch, WINDOW]
+
+        def stack(lo):
+            keep = _keep_mask(firsts[:, lo : lo + STACK])
+            return jnp.where(keep[..., None, None], frames[:, lo : lo + STACK], 0)
+
+        t, e = index.time, index.env
+        return Transition(
+            obs=stack(0),
+            action=state.data.action[t, e].astype(jnp.int32),
+            reward=state.data.reward[t, e],
+            next_obs=stack(1),
+            terminated=state.data.terminated[t, e],
+        )
+
+    def sample_index(state: BufferState, key: chex.PRNGKey) -> SlotIndex:
+        age_key, env_key = jax.random.split(key)
+        count = num_sampleable(state)
+        age = jax.random.randint(age_key, (batch_size,), 0, count)
+        env = jax.random.randint(env_key, (batch_size,), 0, num_envs)
+        bad = ~is_transition(state, SlotIndex(slot_of_age(state, age), env))
+        # An auto-reset slot's neighbours are both transitions (a game lasts > 1 step):
+        # take the older one, or the newer one at the oldest end of the ring.
+        age = jnp.where(bad, jnp.where(age == count - 1, age - 1, age + 1), age)
+        return SlotIndex(slot_of_age(state, age), env)
+
+    def sample(state: BufferState, key: chex.PRNGKey) -> Transition:
+        return transition_at(state, sample_index(state, key))
+
+    buffer = ReplayBuffer(init=init, add=add, sample=sample)
+    return FrameReplay(
+        *buffer, slot_of_age, num_sampleable, is_transition, transition_at, sample_index
+    )
+
+
+class FrameReplay(NamedTuple):
+    """`ReplayBuffer`'s three functions plus the indexing ones the tests check directly."""
+
+    init: object
+    add: object
+    sample: object
+    slot_of_age: object
+    num_sampleable: object
+    is_transition: object
+    transition_at: object
+    sample_index: object

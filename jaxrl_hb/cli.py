@@ -8,7 +8,7 @@ import argparse
 import dataclasses
 import sys
 
-from jaxrl_hb.config import PRESETS, SWEEPABLE, ConfigError, RunConfig, from_preset
+from jaxrl_hb.config import ALGOS, SWEEPABLE, ConfigError, RunConfig, from_preset
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -39,17 +39,23 @@ def _value_list(cast):
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(
         prog="python -m jaxrl_hb.run",
-        description="Train DDPG on Hopper (MJX) as one jitted program. Values not given "
-        f"come from --preset ({', '.join(PRESETS)}); shown defaults are the 'default' preset's.",
+        description="Train DDPG on Hopper (MJX) or DQN on Breakout (ALE) as one jitted "
+        "program. Values not given come from --preset (default, paper) of the --algo; shown "
+        "defaults are the 'default' preset's.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    defaults = RunConfig()
+    defaults = {algo: from_preset("default", algo=algo) for algo in ALGOS}
     for f in dataclasses.fields(RunConfig):
         if f.name == "sweep":  # built from comma lists given to sweepable flags
             continue
         flag = "--" + f.name.replace("_", "-")
-        default = getattr(defaults, f.name)
-        help_text = f"{f.metadata['help']} (default: {default})"
+        values = {algo: getattr(config, f.name) for algo, config in defaults.items()}
+        default = values["ddpg"]
+        if len(set(map(repr, values.values()))) == 1:
+            help_text = f"{f.metadata['help']} (default: {default})"
+        else:
+            shown = ", ".join(f"{algo} {value}" for algo, value in values.items())
+            help_text = f"{f.metadata['help']} (default: {shown})"
         if f.name in SWEEPABLE:
             help_text += "; a comma list sweeps it as lanes of one vmap"
             parser.add_argument(

@@ -1,10 +1,11 @@
 """Typed run configuration: one frozen dataclass whose fields document themselves.
 
 Every field carries its help text in `metadata["help"]`; the CLI is generated from it.
-`PRESETS` hold the paper's Table II and our tuned defaults. `validate` rejects bad
-input with one line naming the field, the value and what is allowed, before anything
-is compiled or allocated. `split` turns a config into the static settings (shapes,
-loop lengths) and the sweepable `DDPGHParams` (array leaves).
+`PRESETS[algo]` hold the paper's Tables I (DQN) and II (DDPG) and our tuned defaults;
+field defaults are DDPG's, and the DQN presets override what differs. `validate` rejects
+bad input with one line naming the field, the value and what is allowed, before
+anything is compiled or allocated. `to_hparams` turns a config into the sweepable
+hyperparameters of its algorithm (array leaves); the rest are static settings.
 """
 
 import dataclasses
@@ -13,21 +14,36 @@ from dataclasses import dataclass, field
 import jax.numpy as jnp
 
 from jaxrl_hb.agents.ddpg import DDPGHParams
+from jaxrl_hb.agents.dqn import DQNHParams
 
-ALGOS = ("ddpg",)
+# Each algorithm with the env it trains on.
+ENV_OF = {"ddpg": "hopper", "dqn": "breakout"}
+ALGOS = tuple(ENV_OF)
+ENVS = tuple(ENV_OF.values())
 # Fields that may take a comma list on the CLI; each value becomes lanes of one vmap.
-SWEEPABLE = (
-    "gamma",
-    "tau",
-    "actor_lr",
-    "critic_lr",
-    "exploration_noise",
-    "learning_starts",
-    "memory_size",
-    "target_noise",
-    "policy_delay",
-)
-ENVS = ("hopper",)
+SWEEPABLE_OF = {
+    "ddpg": (
+        "gamma",
+        "tau",
+        "actor_lr",
+        "critic_lr",
+        "exploration_noise",
+        "learning_starts",
+        "memory_size",
+        "target_noise",
+        "policy_delay",
+    ),
+    "dqn": (
+        "gamma",
+        "lr",
+        "epsilon_end",
+        "explore_steps",
+        "learning_starts",
+        "memory_size",
+        "target_update_every",
+    ),
+}
+SWEEPABLE = tuple(dict.fromkeys(n for names in SWEEPABLE_OF.values() for n in names))
 
 
 class ConfigError(ValueError):
@@ -41,8 +57,8 @@ def _f(default, help: str, **kw):
 @dataclass(frozen=True)
 class RunConfig:
     algo: str = _f("ddpg", f"algorithm, one of {ALGOS}")
-    env: str = _f("hopper", f"environment, one of {ENVS}")
-    preset: str = _f("default", "hyperparameter preset: 'default' (tuned) or 'paper' (Table II)")
+    env: str = _f("", f"environment, the algorithm's: {ENV_OF}")
+    preset: str = _f("default", "hyperparameter preset: 'default' (tuned) or 'paper' (Tables I/II)")
     total_steps: int = _f(150_000, "env steps to train for, summed over parallel envs")
     seed: int = _f(0, "PRNG seed of the run (network init, noise, env resets)")
     out: str = _f("", "run directory (default: runs/<algo>-<env>-<preset>-seed<seed>)")
@@ -57,6 +73,17 @@ class RunConfig:
     target_noise: float = _f(0.2, "std of the smoothing noise on target actions (0: DDPG's)")
     target_noise_clip: float = _f(0.5, "the target smoothing noise is clipped to +-this, >= 0")
     policy_delay: int = _f(2, "actor and target updates every N critic updates (1: DDPG's)")
+    lr: float = _f(1e-4, "DQN: Adam learning rate, > 0")
+    epsilon_start: float = _f(1.0, "DQN: exploration epsilon at step 0, in [0, 1]")
+    epsilon_end: float = _f(0.01, "DQN: epsilon after explore-steps, in [0, 1]")
+    explore_steps: int = _f(250_000, "DQN: env steps over which epsilon falls linearly")
+    target_update_every: int = _f(250, "DQN: gradient updates between target-network copies")
+    double_dqn: bool = _f(True, "DQN: double-DQN targets (online argmax, target value)")
+    train_frequency: int = _f(4, "DQN: env steps (summed over envs) per gradient update")
+    eval_epsilon: float = _f(0.01, "DQN: epsilon of evaluation games (stops a no-FIRE stall)")
+    eval_max_steps: int = _f(27_000, "DQN: cap on agent steps per evaluation game")
+    periods_per_chunk: int = _f(16, "DQN: train periods (env steps + 1 update) per chunk")
+    chunk_unroll: int = _f(0, "DQN: periods unrolled in the chunk's scan (0: auto per backend)")
     # -- static settings (shapes and loop lengths) -----------------------------------
     batch_size: int = _f(256, "minibatch size per gradient update")
     memory_size: int = _f(1_000_000, "replay memory capacity, in transitions")
@@ -79,15 +106,31 @@ class RunConfig:
 
     @property
     def updates_per_step(self) -> int:
+        """DDPG: gradient updates per vector env step."""
         return int(round(self.update_ratio * self.num_envs))
 
     @property
+    def steps_per_period(self) -> int:
+        """DQN: vector env steps per train period (1 unless envs < train_frequency)."""
+        return max(1, self.train_frequency // self.num_envs)
+
+    @property
+    def updates_per_period(self) -> int:
+        """DQN: gradient updates per train period: one per train_frequency env steps."""
+        return max(1, self.num_envs // self.train_frequency)
+
+    @property
+    def env_steps_per_chunk(self) -> int:
+        if self.algo == "dqn":
+            return self.periods_per_chunk * self.steps_per_period * self.num_envs
+        return self.steps_per_chunk * self.num_envs
+
+    @property
     def num_chunks(self) -> int:
-        steps_per_chunk_env = self.steps_per_chunk * self.num_envs
-        return -(-self.total_steps // steps_per_chunk_env)
+        return -(-self.total_steps // self.env_steps_per_chunk)
 
 
-PRESETS = {
+DDPG_PRESETS = {
     # Tuned to learn Hopper well (README explains each choice).
     "default": {},
     # The paper's Table II: lr 1e-3, gamma 0.99, tau 0.001, memory 200k, batch 32; one
@@ -107,13 +150,46 @@ PRESETS = {
         policy_delay=1,
     ),
 }
+_DQN_SHARED = dict(
+    env="breakout",
+    total_steps=1_000_000,
+    batch_size=32,
+    num_envs=4,
+    gamma=0.99,
+    eval_every=0,
+    checkpoint_every=200,
+)
+DQN_PRESETS = {
+    # Tuned for a CPU budget of ~1M agent steps (README): Adam 1e-4, double DQN, a short
+    # 250k-step epsilon decay to 0.01, learning from 20k steps, targets every 1k steps.
+    "default": dict(_DQN_SHARED, memory_size=500_000, learning_starts=20_000),
+    # The paper's Table I: lr 2.5e-4, gamma 0.99, 800k explore steps, epsilon 1 -> 0.1,
+    # memory 200k, batch 32. What it leaves open follows Mnih et al. 2015: plain (not
+    # double) DQN, 50k steps before learning, a target copy every 10k agent steps.
+    "paper": dict(
+        _DQN_SHARED,
+        lr=2.5e-4,
+        explore_steps=800_000,
+        epsilon_start=1.0,
+        epsilon_end=0.1,
+        memory_size=200_000,
+        learning_starts=50_000,
+        target_update_every=2_500,
+        double_dqn=False,
+    ),
+}
+PRESETS = {"ddpg": DDPG_PRESETS, "dqn": DQN_PRESETS}
 
 
 def from_preset(preset: str, **overrides) -> RunConfig:
-    """A config from a preset with user overrides on top (overrides win)."""
-    if preset not in PRESETS:
-        raise ConfigError(f"preset={preset!r} is not one of {sorted(PRESETS)}")
-    return RunConfig(**{**PRESETS[preset], **overrides, "preset": preset})
+    """A config from a preset of the (overridden) algo, user overrides on top (they win)."""
+    algo = overrides.get("algo", RunConfig.algo)
+    if algo not in PRESETS:
+        raise ConfigError(f"algo={algo!r} is invalid: must be one of {ALGOS}")
+    if preset not in PRESETS[algo]:
+        raise ConfigError(f"preset={preset!r} is not one of {sorted(PRESETS[algo])}")
+    values = {"env": ENV_OF[algo], **PRESETS[algo][preset], **overrides, "preset": preset}
+    return RunConfig(**values)
 
 
 def validate(config: RunConfig) -> RunConfig:
@@ -126,10 +202,10 @@ def validate(config: RunConfig) -> RunConfig:
 
     if config.algo not in ALGOS:
         bad("algo", f"one of {ALGOS}")
-    if config.env not in ENVS:
-        bad("env", f"one of {ENVS}")
-    if config.preset not in PRESETS:
-        bad("preset", f"one of {sorted(PRESETS)}")
+    if config.env != ENV_OF[config.algo]:
+        bad("env", f"{ENV_OF[config.algo]!r} for --algo {config.algo} (pairs: {ENV_OF})")
+    if config.preset not in PRESETS[config.algo]:
+        bad("preset", f"one of {sorted(PRESETS[config.algo])}")
     if config.physics not in PHYSICS:
         bad("physics", f"one of {sorted(PHYSICS)}")
     for name in (
@@ -172,7 +248,36 @@ def validate(config: RunConfig) -> RunConfig:
         bad("learning_starts", f">= batch-size ({config.batch_size}) so the first batch is full")
     if config.update_ratio <= 0 or config.updates_per_step < 1:
         bad("update_ratio", f"> 0 with update-ratio * num-envs >= 1 (num-envs={config.num_envs})")
+    if config.algo == "dqn":
+        _validate_dqn(config, bad)
     return config
+
+
+def _validate_dqn(config: RunConfig, bad) -> None:
+    from jaxrl_hb.frame_replay import WINDOW
+
+    for name in ("epsilon_start", "epsilon_end", "eval_epsilon"):
+        if not 0.0 <= getattr(config, name) <= 1.0:
+            bad(name, "in [0, 1]")
+    if not config.lr > 0:
+        bad("lr", "> 0")
+    if config.explore_steps < 0:
+        bad("explore_steps", ">= 0")
+    for name in ("target_update_every", "train_frequency", "eval_max_steps", "periods_per_chunk"):
+        if getattr(config, name) < 1:
+            bad(name, "a positive integer")
+    if config.chunk_unroll < 0:
+        bad("chunk_unroll", "0 (auto) or a positive number of periods")
+    big, small = (
+        max(config.num_envs, config.train_frequency),
+        min(config.num_envs, config.train_frequency),
+    )
+    if big % small:
+        bad("train_frequency", f"a divisor or multiple of num-envs ({config.num_envs})")
+    if config.memory_size // config.num_envs <= 2 * WINDOW:
+        bad("memory_size", f"> {2 * WINDOW} steps of num-envs ({config.num_envs}) envs")
+    if config.learning_starts < (2 * WINDOW) * config.num_envs:
+        bad("learning_starts", f">= {2 * WINDOW} steps of num-envs ({config.num_envs}) envs")
 
 
 def lanes(config: RunConfig) -> list[RunConfig]:
@@ -195,9 +300,12 @@ def lanes(config: RunConfig) -> list[RunConfig]:
 
 def validate_sweep(config: RunConfig) -> list[RunConfig]:
     """Validate the sweep spec and every lane; return the lanes."""
+    allowed = SWEEPABLE_OF[config.algo]
     for name, values in config.sweep:
-        if name not in SWEEPABLE:
-            raise ConfigError(f"{name} cannot be swept: only {', '.join(SWEEPABLE)} can")
+        if name not in allowed:
+            raise ConfigError(
+                f"{name} cannot be swept with --algo {config.algo}: only {', '.join(allowed)} can"
+            )
         if len(values) == 0:
             raise ConfigError(f"{name} sweep has no values")
     lane_configs = lanes(config)
@@ -219,8 +327,19 @@ def lane_values(lane: RunConfig, config: RunConfig) -> dict:
     return {"seed": lane.seed, **{name: getattr(lane, name) for name, _ in config.sweep}}
 
 
-def to_hparams(config: RunConfig) -> DDPGHParams:
+def to_hparams(config: RunConfig) -> DDPGHParams | DQNHParams:
     """The sweepable part of a config as float32/int32 array leaves."""
+    if config.algo == "dqn":
+        return DQNHParams(
+            gamma=jnp.float32(config.gamma),
+            lr=jnp.float32(config.lr),
+            epsilon_start=jnp.float32(config.epsilon_start),
+            epsilon_end=jnp.float32(config.epsilon_end),
+            explore_steps=jnp.int32(config.explore_steps),
+            learning_starts=jnp.int32(config.learning_starts),
+            memory_size=jnp.int32(config.memory_size),
+            target_update_every=jnp.int32(config.target_update_every),
+        )
     return DDPGHParams(
         gamma=jnp.float32(config.gamma),
         tau=jnp.float32(config.tau),

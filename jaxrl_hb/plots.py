@@ -31,6 +31,7 @@ def _by_lane(records: list[dict]) -> dict:
             "actor_loss",
             "q_mean",
             "loss",
+            "epsilon",
             "eval_return",
             "wall_time",
         }
@@ -68,7 +69,7 @@ def plot_run(records: list[dict], plots_dir: str, title: str) -> list[str]:
 
     loss_keys = [
         k
-        for k in ("critic_loss", "actor_loss", "q_mean", "loss")
+        for k in ("critic_loss", "actor_loss", "loss", "q_mean", "epsilon")
         if any(r.get(k) is not None for r in records)
     ]
     fig, axes = plt.subplots(

@@ -103,8 +103,8 @@ def train_run(plan: Plan) -> int:
     import numpy as np
 
     from jaxrl_hb import checkpoint, rundir
-    from jaxrl_hb.compose import build, replay_nbytes
-    from jaxrl_hb.config import lane_values, to_hparams
+    from jaxrl_hb.compose import build_runtime, replay_nbytes, stack_lanes
+    from jaxrl_hb.config import lane_values
     from jaxrl_hb.logging import JsonlWriter, Progress, chunk_record, lane_mean, read_jsonl
     from jaxrl_hb.plots import plot_run
 
@@ -114,23 +114,22 @@ def train_run(plan: Plan) -> int:
         f"seed {config.seed}" if len(lanes) == 1 else f"{len(lanes)} lanes"
     )
     progress = Progress(config.total_steps, label)
-    parts = build(shared)
+    runtime = build_runtime(shared, list(lanes))
     # Every lane is one slice of a vmap; a single run is a sweep of one lane.
-    hparams = jax.tree.map(lambda *x: jnp.stack(x), *[to_hparams(lane) for lane in lanes])
+    hparams = stack_lanes(list(lanes))
     lane_keys = [jax.random.split(jax.random.key(lane.seed)) for lane in lanes]
     train_keys = jnp.stack([k[0] for k in lane_keys])
     eval_keys = jnp.stack([k[1] for k in lane_keys])
-    run_chunk = jax.jit(jax.vmap(parts.trainer.run_chunk), donate_argnums=0)
-    evaluate = jax.jit(jax.vmap(parts.evaluate))
-    state = jax.jit(jax.vmap(parts.trainer.init))(train_keys, hparams)
+    run_chunk, evaluate = runtime.run_chunk, runtime.evaluate
+    state = runtime.init(train_keys, hparams)
     first_chunk, elapsed_before = 0, 0.0
     if plan.resume:
         # Restore before touching the run directory: a bad checkpoint changes nothing.
         manager = checkpoint.make_manager(os.path.join(out, rundir.CHECKPOINT_DIR))
-        state = restore_or_explain(manager, state, out)
+        state = runtime.reattach(restore_or_explain(manager, state, out))
         step = int(state.env_steps[0])
         kept = rundir.truncate_metrics(out, step)
-        first_chunk = step // (config.steps_per_chunk * config.num_envs)
+        first_chunk = step // config.env_steps_per_chunk
         elapsed_before = kept[-1]["wall_time"] if kept else 0.0
         rundir.save_config(out, config)  # may carry an extended --total-steps
     else:
@@ -138,8 +137,7 @@ def train_run(plan: Plan) -> int:
         manager = checkpoint.make_manager(os.path.join(out, rundir.CHECKPOINT_DIR))
     progress.say(
         f"run dir {out} | replay {len(lanes) * replay_nbytes(shared) / 2**20:.1f} MiB "
-        f"({len(lanes)} x {shared.memory_size:,} transitions) | {config.num_envs} envs per "
-        f"lane, {config.updates_per_step} updates per vector step, "
+        f"({len(lanes)} x {shared.memory_size:,} transitions) | {runtime.description} | "
         f"device {jax.devices()[0].platform}"
     )
     if len(lanes) > 1:
@@ -181,6 +179,7 @@ def train_run(plan: Plan) -> int:
                 f"stopped at env step {records[0]['env_step']:,}; checkpoint saved. "
                 f"Resume with: python -m jaxrl_hb.run --resume {out}"
             )
+            runtime.close()
             return EXIT_INTERRUPTED
     manager.wait_until_finished()
     writer.close()
@@ -210,6 +209,7 @@ def train_run(plan: Plan) -> int:
         "lanes": per_lane,
         "train_seconds": round(train_seconds, 1),
     }
+    runtime.close()
     rundir.write_json(os.path.join(out, rundir.EVAL_FILE), result)
     progress.say(
         f"done in {train_seconds:.0f}s: greedy return {result['return_mean']:.1f} "

@@ -1,0 +1,124 @@
+"""The host bridge and the host-env training loop, against the counting fake env (no ALE)."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxrl_hb.compose import stack_lanes
+from jaxrl_hb.compose_dqn import build_dqn_runtime
+from jaxrl_hb.config import from_preset, lanes, validate
+from jaxrl_hb.envs.atari import CountingHost, host_seeds
+from jaxrl_hb.host import make_host_step
+
+
+def test_ordered_callback_runs_every_step_once_in_order():
+    host = CountingHost(num_envs=3)
+    host.reset(np.array([0, 100, 200]))
+    host_step = make_host_step(host)
+
+    @jax.jit
+    def rollout():
+        def step(_, t):
+            actions = (t + jnp.arange(3)) % 4
+            out = host_step(actions)
+            return None, (actions, out.reward, out.obs[:, -1, 0, 0])
+
+        return jax.lax.scan(step, None, jnp.arange(40))[1]
+
+    actions, rewards, pixels = jax.device_get(rollout())
+    assert host.calls == 40
+    np.testing.assert_array_equal(np.stack(host.actions), actions)  # none dropped or reordered
+    # The reward of a step is its action, except at the auto-reset steps (reward 0).
+    games = np.arange(40) % (host.game_length + 1) == host.game_length
+    np.testing.assert_array_equal(rewards[~games], actions[~games])
+    assert (rewards[games] == 0).all()
+    # Frames count up by one per step within a game: results come back in order too.
+    steps_in_game = np.arange(40) % (host.game_length + 1)
+    np.testing.assert_array_equal(pixels[:, 1], (100 + np.where(games, 0, steps_in_game + 1)) % 251)
+
+
+def _config(**overrides):
+    values = dict(
+        algo="dqn",
+        num_envs=2,
+        memory_size=2 * 64,
+        learning_starts=2 * 20,
+        batch_size=8,
+        periods_per_chunk=6,
+        train_frequency=2,
+        target_update_every=5,
+        seed=3,
+    )
+    values.update(overrides)
+    return validate(from_preset("default", **values))
+
+
+def _train(config, lane_configs, chunks):
+    hosts = []
+
+    def factory(n):
+        hosts.append(CountingHost(n, game_length=9, life_every=4))
+        return hosts[-1]
+
+    runtime = build_dqn_runtime(config, lane_configs, host_factory=factory)
+    hparams = stack_lanes(lane_configs)
+    keys = jnp.stack([jax.random.split(jax.random.key(c.seed))[0] for c in lane_configs])
+    state = runtime.init(keys, hparams)
+    history = []
+    for _ in range(chunks):
+        state, metrics = runtime.run_chunk(state, hparams)
+        history.append(jax.device_get(metrics))
+    return state, history, hosts[0]
+
+
+@pytest.fixture(scope="module")
+def two_lanes():
+    config = _config(seeds=2)
+    return config, _train(config, lanes(config), chunks=5)
+
+
+def test_host_loop_counts_and_replay_contents(two_lanes):
+    config, (state, history, host) = two_lanes
+    periods = 5 * config.periods_per_chunk
+    assert host.calls == periods * config.steps_per_period  # every vector step, once
+    assert host.num_envs == 2 * config.num_envs  # both lanes' envs in one host call
+    np.testing.assert_array_equal(state.env_steps, [periods * config.num_envs] * 2)
+    # Replay slot t holds the action the host received at call t, per lane and env.
+    sent = np.stack(host.actions).reshape(host.calls, 2, config.num_envs)
+    written = int(state.buffer.size[0])
+    np.testing.assert_array_equal(
+        np.asarray(state.buffer.data.action[:, :written]), np.moveaxis(sent[:written], 1, 0)
+    )
+    # ...and the newest frame of the obs it acted on: CountingHost pixel = seed + t.
+    seeds = host_seeds([config.seed, config.seed + 1], config.num_envs).reshape(2, -1)
+    pixel = np.asarray(state.buffer.data.frame[:, :written, :, 0, 0])  # [lanes, t, envs]
+    t = np.arange(written) % 10  # game_length 9 + ALE's auto-reset step
+    np.testing.assert_array_equal(pixel, (seeds[:, None, :] + t[None, :, None]) % 251)
+    # Games of 9 steps end at calls 9, 19, 29, ...: every env reports each with score.
+    games = sum(int(m.episodes[0]) for m in history)
+    assert games == (host.calls // 10) * config.num_envs
+    updates = sum(int(m.updates[0]) for m in history)
+    assert (
+        updates
+        == sum(1 for p in range(periods) if (p + 1) * config.num_envs >= config.learning_starts)
+        * config.updates_per_period
+    )
+    assert np.isfinite([m.agent["loss"][0] for m in history[-2:]]).all()
+    assert history[-1].agent["epsilon"][0] < 1.0
+
+
+def test_a_lane_equals_its_single_run_and_seeds_differ(two_lanes):
+    config, (state, _, _) = two_lanes
+    single_config = dataclasses.replace(config, seeds=1, seed=config.seed + 1)
+    single, _, _ = _train(single_config, [single_config], chunks=5)
+    lane = jax.tree.map(lambda x: x[1], state.agent.params)
+    np.testing.assert_allclose(
+        jax.tree.leaves(lane)[0], jax.tree.leaves(single.agent.params)[0][0], rtol=1e-5, atol=1e-6
+    )
+    for a, b in zip(jax.tree.leaves(lane), jax.tree.leaves(single.agent.params)):
+        np.testing.assert_allclose(a, b[0], rtol=1e-4, atol=1e-6)
+    other = jax.tree.map(lambda x: x[0], state.agent.params)
+    assert not np.allclose(jax.tree.leaves(other)[0], jax.tree.leaves(lane)[0])

@@ -10,7 +10,6 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from jaxrl_hb.agents import Agent
 from jaxrl_hb.agents.ddpg import make_ddpg

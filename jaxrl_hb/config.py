@@ -82,7 +82,7 @@ class RunConfig:
     train_frequency: int = _f(4, "DQN: env steps (summed over envs) per gradient update")
     eval_epsilon: float = _f(0.01, "DQN: epsilon of evaluation games (stops a no-FIRE stall)")
     eval_max_steps: int = _f(27_000, "DQN: cap on agent steps per evaluation game")
-    periods_per_chunk: int = _f(16, "DQN: train periods (env steps + 1 update) per chunk")
+    periods_per_chunk: int = _f(8, "DQN: train periods (env steps + 1 update) per chunk")
     chunk_unroll: int = _f(0, "DQN: periods unrolled in the chunk's scan (0: auto per backend)")
     # -- static settings (shapes and loop lengths) -----------------------------------
     batch_size: int = _f(256, "minibatch size per gradient update")
@@ -276,8 +276,15 @@ def _validate_dqn(config: RunConfig, bad) -> None:
         bad("train_frequency", f"a divisor or multiple of num-envs ({config.num_envs})")
     if config.memory_size // config.num_envs <= 2 * WINDOW:
         bad("memory_size", f"> {2 * WINDOW} steps of num-envs ({config.num_envs}) envs")
-    if config.learning_starts < (2 * WINDOW) * config.num_envs:
-        bad("learning_starts", f">= {2 * WINDOW} steps of num-envs ({config.num_envs}) envs")
+    # A chunk samples from the replay as it was at the chunk's start (train_host.py), so
+    # learning may start only once a chunk's worth plus one stack window is in.
+    first_batch = config.env_steps_per_chunk + 2 * WINDOW * config.num_envs
+    if config.learning_starts < first_batch:
+        bad(
+            "learning_starts",
+            f">= {first_batch} (one chunk of {config.env_steps_per_chunk} env steps plus "
+            f"{2 * WINDOW} steps of num-envs {config.num_envs})",
+        )
 
 
 def lanes(config: RunConfig) -> list[RunConfig]:

@@ -107,9 +107,34 @@ def make_frame_buffer(max_capacity: int, batch_size: int, num_envs: int) -> Repl
 
     def add(state: BufferState, item: FrameItem) -> BufferState:
         item = item.replace(action=item.action.astype(jnp.uint8))
-        data = jax.tree.map(lambda buf, x: buf.at[state.position].set(x), state.data, item)
+        data = jax.tree.map(
+            lambda buf, x: jax.lax.dynamic_update_slice_in_dim(buf, x[None], state.position, 0),
+            state.data,
+            item,
+        )
         return state.replace(
             data=data,
+            position=(state.position + 1) % state.capacity,
+            size=jnp.minimum(state.size + 1, state.capacity),
+        )
+
+    def add_lanes(state: BufferState, item: FrameItem) -> BufferState:
+        """`add` for lane-stacked states (leaves [lanes, ...]), in place.
+
+        A vmapped `add` (or a scatter) becomes a select over the written slot that XLA CPU
+        cannot run in place, so it copies the whole ring (350 MB at 50k transitions) on
+        every step; one plain dynamic-update-slice per lane is written in place.
+        """
+        item = item.replace(action=item.action.astype(jnp.uint8))
+
+        def write(buf, x):
+            for lane in range(buf.shape[0]):  # lanes are few and static
+                start = (lane, state.position[lane]) + (0,) * (buf.ndim - 2)
+                buf = jax.lax.dynamic_update_slice(buf, x[lane][None, None], start)
+            return buf
+
+        return state.replace(
+            data=jax.tree.map(write, state.data, item),
             position=(state.position + 1) % state.capacity,
             size=jnp.minimum(state.size + 1, state.capacity),
         )
@@ -126,25 +151,37 @@ def make_frame_buffer(max_capacity: int, batch_size: int, num_envs: int) -> Repl
         next_slot = (index.time + 1) % state.capacity
         return ~state.data.first[next_slot, index.env]
 
-    def transition_at(state: BufferState, index: SlotIndex) -> Transition:
+    def transition_at_lanes(state: BufferState, index: SlotIndex) -> Transition:
+        """Transitions of lane-stacked states (leaves [lanes, ...]; index [lanes, batch]).
+
+        The lane is an explicit gather index, not a vmap axis: XLA CPU runs a gather
+        whose operand is vmapped as a slow element-by-element loop (~100 ms per batch).
+        """
+        num_lanes = index.time.shape[0]
         offsets = jnp.arange(-(STACK - 1), 2)  # t-3 .. t+1
-        slots = (index.time[:, None] + offsets[None]) % state.capacity  # [batch, WINDOW]
-        envs = index.env[:, None]
-        frames = state.data.frame[slots, envs]  # [batch, WINDOW, 84, 84]
-        firsts = state.data.first[slots, envs]  # [batch, WINDOW]
+        capacity = state.capacity[:, None, None]
+        slots = (index.time[..., None] + offsets) % capacity  # [lanes, batch, WINDOW]
+        lane = jnp.arange(num_lanes)[:, None, None]
+        env = index.env[..., None]
+        frames = state.data.frame[lane, slots, env]  # [lanes, batch, WINDOW, 84, 84]
+        firsts = state.data.first[lane, slots, env]  # [lanes, batch, WINDOW]
 
         def stack(lo):
-            keep = _keep_mask(firsts[:, lo : lo + STACK])
-            return jnp.where(keep[..., None, None], frames[:, lo : lo + STACK], 0)
+            keep = _keep_mask(firsts[..., lo : lo + STACK])
+            return jnp.where(keep[..., None, None], frames[:, :, lo : lo + STACK], 0)
 
-        t, e = index.time, index.env
+        lane, t, e = lane[..., 0], index.time, index.env
         return Transition(
             obs=stack(0),
-            action=state.data.action[t, e].astype(jnp.int32),
-            reward=state.data.reward[t, e],
+            action=state.data.action[lane, t, e].astype(jnp.int32),
+            reward=state.data.reward[lane, t, e],
             next_obs=stack(1),
-            terminated=state.data.terminated[t, e],
+            terminated=state.data.terminated[lane, t, e],
         )
+
+    def transition_at(state: BufferState, index: SlotIndex) -> Transition:
+        one = jax.tree.map(lambda x: x[None], (state, index))
+        return jax.tree.map(lambda x: x[0], transition_at_lanes(*one))
 
     def sample_index(state: BufferState, key: chex.PRNGKey) -> SlotIndex:
         age_key, env_key = jax.random.split(key)
@@ -160,18 +197,33 @@ def make_frame_buffer(max_capacity: int, batch_size: int, num_envs: int) -> Repl
     def sample(state: BufferState, key: chex.PRNGKey) -> Transition:
         return transition_at(state, sample_index(state, key))
 
-    buffer = ReplayBuffer(init=init, add=add, sample=sample)
+    def sample_lanes(state: BufferState, keys: chex.PRNGKey) -> Transition:
+        """One batch per lane from lane-stacked states; keys [lanes] -> leaves [lanes, batch]."""
+        return transition_at_lanes(state, jax.vmap(sample_index)(state, keys))
+
     return FrameReplay(
-        *buffer, slot_of_age, num_sampleable, is_transition, transition_at, sample_index
+        init,
+        add,
+        sample,
+        add_lanes,
+        sample_lanes,
+        slot_of_age,
+        num_sampleable,
+        is_transition,
+        transition_at,
+        sample_index,
     )
 
 
 class FrameReplay(NamedTuple):
-    """`ReplayBuffer`'s three functions plus the indexing ones the tests check directly."""
+    """`ReplayBuffer`'s three functions, a laned sampler, and the indexing functions (tested
+    directly)."""
 
     init: object
     add: object
     sample: object
+    add_lanes: object  # (states [lanes], FrameItem [lanes, envs]) -> states
+    sample_lanes: object  # (states [lanes], keys [lanes]) -> Transition [lanes, batch]
     slot_of_age: object
     num_sampleable: object
     is_transition: object

@@ -25,8 +25,8 @@ from flax import struct
 
 from jaxrl_hb.agents import Agent
 from jaxrl_hb.agents.ddpg import _select
-from jaxrl_hb.buffers import BufferState, ReplayBuffer
-from jaxrl_hb.frame_replay import FrameItem
+from jaxrl_hb.buffers import BufferState
+from jaxrl_hb.frame_replay import FrameItem, FrameReplay
 from jaxrl_hb.train import ChunkMetrics, _masked_mean
 from jaxrl_hb.types import PyTree
 
@@ -48,6 +48,22 @@ class HostTrainer(NamedTuple):
     run_chunk: Callable  # (state, hparams, learn: bool static) -> (state, ChunkMetrics)
 
 
+def lane_map(fn: Callable, num_lanes: int) -> Callable:
+    """`jax.vmap(fn)` over the lane axis; for one lane, fn on the squeezed arrays instead.
+
+    Why: a vmapped convolution (batched kernels) lowers to a grouped convolution that
+    XLA CPU runs several times slower, so a single run must not pay for the lane axis.
+    """
+    if num_lanes > 1:
+        return jax.vmap(fn)
+
+    def squeezed(*args):
+        out = fn(*jax.tree.map(lambda x: x[0], args))
+        return jax.tree.map(lambda x: x[None], out)
+
+    return squeezed
+
+
 def clip_reward(reward: chex.Array) -> chex.Array:
     """DQN's reward clipping to [-1, 1]: one scale of TD error across games."""
     return jnp.clip(reward, -1.0, 1.0)
@@ -56,7 +72,7 @@ def clip_reward(reward: chex.Array) -> chex.Array:
 def make_host_train(
     host_step: Callable,
     agent: Agent,
-    buffer: ReplayBuffer,
+    buffer: FrameReplay,
     num_lanes: int,
     envs_per_lane: int,
     steps_per_period: int,
@@ -87,8 +103,9 @@ def make_host_train(
         return x.reshape((lanes, envs) + x.shape[1:])
 
     def vector_step(state: HostTrainState, hparams):
+        """Act and step the host envs; the replay item is returned, written at chunk end."""
         keys = jax.vmap(jax.random.split)(state.key)  # [lanes, 2]
-        actions = jax.vmap(agent.act)(
+        actions = lane_map(agent.act, lanes)(
             state.agent, state.obs, keys[:, 1], hparams, state.env_steps
         )  # [lanes, envs]
         out = jax.tree.map(split_lanes, host_step(actions.reshape(-1)))
@@ -100,54 +117,81 @@ def make_host_train(
             first=state.first,
         )
         state = state.replace(
-            buffer=jax.vmap(buffer.add)(state.buffer, item),
             obs=out.obs,
             first=out.first,
             key=keys[:, 0],
             env_steps=state.env_steps + envs,
         )
-        return state, (out.game_over, out.game_score, out.game_length)
+        return state, item, (out.game_over, out.game_score, out.game_length)
+
+    def write_items(state: HostTrainState, items: FrameItem) -> HostTrainState:
+        """Write a chunk's items (leaves [steps, lanes, envs, ...]) in order, in place.
+
+        Why at the chunk's end, not per step: XLA CPU fuses a per-step ring write into
+        the next sampler gather, which then reads the ring from before the write, so the
+        write can no longer be in place and the whole ring (350 MB at 50k transitions) is
+        copied on every step. Deferred, the gathers read only the chunk's input ring and
+        the writes follow them (tied to the last agent state, so XLA knows the order).
+        The price: a chunk samples transitions from before the chunk, not from within it.
+        """
+        # Always true, but computed from the newest params (so after every gather of the
+        # chunk) in a way XLA cannot fold: it orders the writes after the reads.
+        bits = jax.lax.bitcast_convert_type(
+            jax.tree.leaves(state.agent)[0].reshape(-1)[0], jnp.int32
+        )
+        after_reads = (bits | 1) != 0
+        items = jax.tree.map(lambda x: jnp.where(after_reads, x, jnp.zeros_like(x)), items)
+        buffer_state = state.buffer
+        for step in range(jax.tree.leaves(items)[0].shape[0]):
+            buffer_state = buffer.add_lanes(buffer_state, jax.tree.map(lambda x: x[step], items))
+        return state.replace(buffer=buffer_state)
 
     def learn(state: HostTrainState, hparams):
-        def one_lane(agent_state, buffer_state, key, hp, env_steps):
-            key, sample_key, update_key = jax.random.split(key, 3)
-            batch = buffer.sample(buffer_state, sample_key)
-            new_agent, metrics = agent.update(agent_state, batch, hp, update_key)
+        def one_lane(agent_state, batch, key, hp, env_steps):
+            new_agent, metrics = agent.update(agent_state, batch, hp, key)
             # A lane still before its own learning_starts (sweeps may differ) keeps still.
             started = env_steps >= hp.learning_starts
-            return _select(started, new_agent, agent_state), key, metrics, started
+            return _select(started, new_agent, agent_state), metrics, started
 
         agent_state, key, metrics, started = state.agent, state.key, [], None
         for _ in range(updates_per_period):  # unrolled on purpose: no conv in a loop body
-            agent_state, key, m, started = jax.vmap(one_lane)(
-                agent_state, state.buffer, key, hparams, state.env_steps
+            keys = jax.vmap(lambda k: jax.random.split(k, 3))(key)  # [lanes, 3]
+            key = keys[:, 0]
+            # Sampled across lanes in one gather (see FrameReplay.sample_lanes), not vmapped.
+            batch = buffer.sample_lanes(state.buffer, keys[:, 1])
+            agent_state, m, started = lane_map(one_lane, lanes)(
+                agent_state, batch, keys[:, 2], hparams, state.env_steps
             )
             metrics.append(m)
         metrics = jax.tree.map(lambda *m: jnp.mean(jnp.stack(m), axis=0), *metrics)
         return state.replace(agent=agent_state, key=key), metrics, started
 
     def period(state: HostTrainState, hparams, do_learn: bool):
-        outs = []
+        items, outs = [], []
         for _ in range(steps_per_period):
-            state, out = vector_step(state, hparams)
+            state, item, out = vector_step(state, hparams)
+            items.append(item)
             outs.append(out)
-        games = jax.tree.map(lambda *x: jnp.stack(x), *outs)  # [steps, lanes, envs]
+        stack = lambda *x: jnp.stack(x)  # noqa: E731
+        items = jax.tree.map(stack, *items)  # [steps, lanes, envs, ...]
+        games = jax.tree.map(stack, *outs)  # [steps, lanes, envs]
         if do_learn:
             state, metrics, started = learn(state, hparams)
         else:
             nan = jnp.full((lanes,), jnp.nan, jnp.float32)
             metrics = {name: nan for name in agent.metric_names}
             started = jnp.zeros((lanes,), bool)
-        return state, (games, metrics, started)
+        return state, (items, games, metrics, started)
 
     def run_chunk(state: HostTrainState, hparams, learn: bool):
-        state, (games, metrics, started) = jax.lax.scan(
+        state, (items, games, metrics, started) = jax.lax.scan(
             lambda s, _: period(s, hparams, learn),
             state,
             None,
             length=periods_per_chunk,
             unroll=unroll,
         )
+        state = write_items(state, jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), items))
         over, score, length = games  # [periods, steps, lanes, envs]
 
         def per_lane(x):  # [periods, steps, lanes, envs] -> [lanes, periods * steps * envs]

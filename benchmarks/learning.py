@@ -1,13 +1,14 @@
-"""Learning benchmark: DDPG (default preset) on MJX Hopper-v5 for N env steps, several seeds.
+"""Learning benchmark: an algorithm's default preset for N env steps, several seeds.
 
-The seeds train as lanes of one vmapped `python -m jaxrl_hb.run --seeds N` (its
-metrics.jsonl streams as it goes, one record per lane per chunk, with a greedy eval every
-`--eval-every` chunks). At the end (or whenever rerun with --summarize) it prints the
-mean and spread of the final greedy return across seeds and writes
-benchmarks/results/learning_ddpg.json.
+DDPG on MJX Hopper-v5 or DQN on ALE Breakout. The seeds train as lanes of one
+`python -m jaxrl_hb.run --seeds N` (its metrics.jsonl streams as it goes, one record per
+lane per chunk, with a greedy eval every `--eval-every` chunks). At the end (or whenever
+rerun with --summarize, e.g. while it still runs) it prints the final greedy return per
+seed and across seeds and writes benchmarks/results/learning_<algo>.json.
 
-    python benchmarks/learning_ddpg.py --seeds 3 --total-steps 1000000
-    python benchmarks/learning_ddpg.py --seeds 3 --summarize
+    python benchmarks/learning.py --algo ddpg --seeds 3 --total-steps 1000000
+    python benchmarks/learning.py --algo dqn --seeds 2 --total-steps 400000 --eval-every 400
+    python benchmarks/learning.py --algo dqn --seeds 2 --summarize
 """
 
 import argparse
@@ -19,13 +20,21 @@ import sys
 
 import numpy as np
 
-OUT_ROOT = os.path.join("benchmarks", "results", "learning_ddpg")
+ENV_OF = {"ddpg": "hopper", "dqn": "breakout"}
+ANCHORS = {
+    "ddpg": "anchor: CleanRL JAX DDPG 1208 +- 659 at 1M steps",
+    "dqn": "anchors: random agent ~1.7, the paper ~2 bricks per episode, "
+    "CleanRL JAX DQN 377.8 at 10M steps",
+}
 
 
-RUN_DIR = os.path.join(OUT_ROOT, "sweep")
+def run_dir(algo: str) -> str:
+    # DDPG's results predate the algo flag and keep their folder name.
+    return os.path.join("benchmarks", "results", f"learning_{algo}", "sweep")
 
 
-def summarize(seeds, total_steps) -> dict:
+def summarize(algo, seeds, total_steps) -> dict:
+    RUN_DIR = run_dir(algo)  # noqa: N806
     path = os.path.join(RUN_DIR, "metrics.jsonl")
     all_records = [json.loads(line) for line in open(path) if line.strip()]
     final_path = os.path.join(RUN_DIR, "eval.json")
@@ -63,31 +72,32 @@ def summarize(seeds, total_steps) -> dict:
     if finals:
         print(
             f"final greedy return over {len(finals)} seeds: "
-            f"{summary['final_mean']:.0f} +- {summary['final_std']:.0f} "
-            "(anchor: CleanRL JAX DDPG 1208 +- 659 at 1M steps)"
+            f"{summary['final_mean']:.1f} +- {summary['final_std']:.1f} ({ANCHORS[algo]})"
         )
-    with open(os.path.join("benchmarks", "results", "learning_ddpg.json"), "w") as f:
+    with open(os.path.join("benchmarks", "results", f"learning_{algo}.json"), "w") as f:
         json.dump(summary, f, indent=2)
     return summary
 
 
 def main():
     parser = argparse.ArgumentParser()
+    parser.add_argument("--algo", choices=sorted(ENV_OF), default="ddpg")
     parser.add_argument("--seeds", type=int, default=3, help="seeds 0..N-1, as vmapped lanes")
     parser.add_argument("--total-steps", type=int, default=1_000_000)
     parser.add_argument("--eval-every", type=int, default=10)
     parser.add_argument("--summarize", action="store_true")
     args, extra = parser.parse_known_args()
+    RUN_DIR = run_dir(args.algo)  # noqa: N806
     if not args.summarize:
-        os.makedirs(OUT_ROOT, exist_ok=True)
+        os.makedirs(os.path.dirname(RUN_DIR), exist_ok=True)
         cmd = [
             sys.executable,
             "-m",
             "jaxrl_hb.run",
             "--algo",
-            "ddpg",
+            args.algo,
             "--env",
-            "hopper",
+            ENV_OF[args.algo],
             "--seeds",
             str(args.seeds),
             "--total-steps",
@@ -100,7 +110,7 @@ def main():
         ]
         with open(RUN_DIR + ".log", "w") as log:
             subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, check=False)
-    summarize(list(range(args.seeds)), args.total_steps)
+    summarize(args.algo, list(range(args.seeds)), args.total_steps)
 
 
 if __name__ == "__main__":

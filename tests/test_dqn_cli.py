@@ -1,0 +1,119 @@
+"""DQN on real ALE Breakout through the CLI: run directory, metrics, eval, bad input, resume."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from jaxrl_hb.run import main
+
+DQN_TINY = [
+    "--algo",
+    "dqn",
+    "--env",
+    "breakout",
+    "--num-envs",
+    "2",
+    "--train-frequency",
+    "2",
+    "--periods-per-chunk",
+    "4",
+    "--chunk-unroll",
+    "1",
+    "--total-steps",
+    "96",
+    "--learning-starts",
+    "32",
+    "--memory-size",
+    "400",
+    "--batch-size",
+    "8",
+    "--eval-episodes",
+    "2",
+    "--eval-max-steps",
+    "150",
+    "--checkpoint-every",
+    "4",
+]
+
+
+def _run(*args):
+    cmd = [sys.executable, "-m", "jaxrl_hb.run", *DQN_TINY, *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+
+
+def _records(run_dir):
+    return [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
+
+
+def test_dqn_breakout_run_directory_and_resume(tmp_path):
+    out = tmp_path / "run"
+    proc = _run("--out", str(out), "--seed", "5")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "replay 0.3 MiB (1 x 400 transitions)" in proc.stderr  # memory printed at start
+    assert "ALE envs per lane" in proc.stderr and "steps/s" in proc.stderr
+
+    config = json.loads((out / "config.json").read_text())
+    assert config["algo"] == "dqn" and config["env"] == "breakout" and config["seed"] == 5
+    records = _records(out)
+    assert [r["env_step"] for r in records] == list(range(8, 97, 8))
+    for key in ("episode_return", "episode_length", "loss", "q_mean", "epsilon"):
+        assert key in records[-1]
+    assert records[0]["loss"] is None and records[-1]["loss"] is not None  # learns from 32
+    assert sum(r["updates"] for r in records) == (96 - 32 + 2) // 2
+    epsilons = [r["epsilon"] for r in records]
+    assert epsilons == sorted(epsilons, reverse=True) and epsilons[0] < 1.0
+    assert sorted(os.listdir(out / "checkpoints")) == ["32", "64", "96"]
+    assert {"losses.png", "returns.png"} <= set(os.listdir(out / "plots"))
+    result = json.loads((out / "eval.json").read_text())
+    assert len(result["returns"]) == 2 and all(1 <= n <= 150 for n in result["lengths"])
+    assert all(r >= 0 and r == int(r) for r in result["returns"])  # unclipped brick points
+
+    # Resume: params, replay, keys and counters come back; ALE restarts its games.
+    resumed = subprocess.run(
+        [sys.executable, "-m", "jaxrl_hb.run", "--resume", str(out), "--total-steps", "128"],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert "resumed from the checkpoint at env step 96" in resumed.stderr
+    steps = [r["env_step"] for r in _records(out)]
+    assert steps == list(range(8, 129, 8))  # complete, nothing repeated
+    assert sorted(os.listdir(out / "checkpoints"), key=int)[-1] == "128"
+
+
+DQN_BAD_INPUTS = [
+    (["--algo", "dqn", "--env", "hopper"], "env='hopper' is invalid: must be 'breakout'"),
+    (["--env", "breakout"], "env='breakout' is invalid: must be 'hopper' for --algo ddpg"),
+    (["--algo", "dqn", "--train-frequency", "3"], "train-frequency=3"),
+    (["--algo", "dqn", "--epsilon-end", "1.5"], "epsilon-end=1.5"),
+    (["--algo", "dqn", "--lr", "0"], "lr=0.0"),
+    (["--algo", "dqn", "--learning-starts", "40"], "learning-starts=40 is invalid"),
+    (["--algo", "dqn", "--gamma", "0.99,1.5"], "gamma=1.5"),
+    (["--algo", "dqn", "--tau", "0.1,0.2"], "tau cannot be swept with --algo dqn"),
+    (["--algo", "dqn", "--memory-size", "10000000"], "memory-size=10000000 needs 65.8 GiB"),
+    (["--algo", "dqn", "--preset", "nature"], "preset='nature'"),
+]
+
+
+@pytest.mark.parametrize("argv, message", DQN_BAD_INPUTS)
+def test_dqn_bad_input_is_one_line(argv, message, tmp_path, capsys):
+    out = tmp_path / "never-created"
+    code = main([*argv, "--out", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1, err
+    assert err.startswith("error: ") and message in err, err
+    assert not out.exists()
+
+
+def test_paper_preset_is_table_i():
+    from jaxrl_hb.cli import parse_config
+
+    cfg = parse_config(["--algo", "dqn", "--preset", "paper"])
+    assert (cfg.lr, cfg.gamma, cfg.explore_steps) == (2.5e-4, 0.99, 800_000)
+    assert (cfg.epsilon_start, cfg.epsilon_end) == (1.0, 0.1)
+    assert (cfg.memory_size, cfg.batch_size, cfg.double_dqn) == (200_000, 32, False)
+    assert cfg.env == "breakout"

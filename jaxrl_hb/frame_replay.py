@@ -69,12 +69,12 @@ class SlotIndex(NamedTuple):
 
 
 def _keep_mask(firsts: chex.Array) -> chex.Array:
-    """firsts bool [batch, STACK] of a stack's slots -> keep bool [batch, STACK].
+    """firsts bool [..., STACK] of a stack's slots -> keep bool [..., STACK].
 
     Frame j survives when no later slot of the stack starts a new game.
     """
-    later = jnp.cumsum(firsts[:, ::-1].astype(jnp.int32), axis=1)[:, ::-1]  # sum over j..end
-    later_after = jnp.concatenate([later[:, 1:], jnp.zeros_like(later[:, :1])], axis=1)
+    later = jnp.cumsum(firsts[..., ::-1].astype(jnp.int32), axis=-1)[..., ::-1]  # sum j..end
+    later_after = jnp.concatenate([later[..., 1:], jnp.zeros_like(later[..., :1])], axis=-1)
     return later_after == 0
 
 

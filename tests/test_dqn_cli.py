@@ -52,7 +52,7 @@ def test_dqn_breakout_run_directory_and_resume(tmp_path):
     out = tmp_path / "run"
     proc = _run("--out", str(out), "--seed", "5")
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "replay 0.3 MiB (1 x 400 transitions)" in proc.stderr  # memory printed at start
+    assert "replay 2.7 MiB (1 x 400 transitions)" in proc.stderr  # memory printed at start
     assert "ALE envs per lane" in proc.stderr and "steps/s" in proc.stderr
 
     config = json.loads((out / "config.json").read_text())

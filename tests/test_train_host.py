@@ -48,6 +48,7 @@ def _config(**overrides):
         learning_starts=2 * 20,
         batch_size=8,
         periods_per_chunk=6,
+        chunk_unroll=1,  # a rolled loop compiles faster; speed is not under test here
         train_frequency=2,
         target_update_every=5,
         seed=3,

@@ -104,3 +104,31 @@ def test_memory_of_one_million_and_paper_sizes():
 def test_too_small_memory_is_refused():
     with pytest.raises(ValueError, match="memory_size=40"):
         make_frame_buffer(40, batch_size=8, num_envs=4)
+
+
+def test_laned_sampler_and_writer_equal_the_per_lane_ones():
+    """sample_lanes/add_lanes (an explicit lane index, not vmap) against one lane at a time."""
+    buffer = make_frame_buffer(2 * 30, batch_size=24, num_envs=2)
+    states = [
+        _fill(CountingHost(num_envs=2, game_length=g, life_every=2), buffer, cap, 50, seed=s)[0]
+        for g, cap, s in ((5, None, 0), (6, 2 * 20, 1))
+    ]
+    laned = jax.tree.map(lambda *x: jnp.stack(x), *states)
+    keys = jax.random.split(jax.random.key(7), 2)
+    got = jax.jit(buffer.sample_lanes)(laned, keys)
+    for lane, state in enumerate(states):
+        want = buffer.sample(state, keys[lane])
+        for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(want)):
+            np.testing.assert_array_equal(a[lane], b)
+    item = FrameItem(
+        frame=jnp.full((2, 2, 84, 84), 9, jnp.uint8),
+        action=jnp.ones((2, 2), jnp.int32),
+        reward=jnp.ones((2, 2)),
+        terminated=jnp.zeros((2, 2), bool),
+        first=jnp.zeros((2, 2), bool),
+    )
+    written = jax.jit(buffer.add_lanes)(laned, item)
+    for lane, state in enumerate(states):
+        want = buffer.add(state, jax.tree.map(lambda x: x[lane], item))
+        for a, b in zip(jax.tree.leaves(written), jax.tree.leaves(want)):
+            np.testing.assert_array_equal(a[lane], b)

@@ -1,4 +1,5 @@
-"""Metric sinks: a JSONL file (one record per chunk) and a one-line progress report."""
+"""Metric sinks: a JSONL file (one record per chunk), TensorBoard event files with the same
+scalars, and a one-line progress report."""
 
 import json
 import math
@@ -49,6 +50,53 @@ class JsonlWriter:
 
     def close(self) -> None:
         self._file.close()
+
+
+class TensorBoardWriter:
+    """The numeric fields of each record as TensorBoard scalars at its env step.
+
+    A sweep's lanes go to one sub-directory each (`lane0/`, ...), so TensorBoard shows
+    them as separate runs with the same tags.
+    """
+
+    SKIP = ("env_step", "lane")
+
+    def __init__(self, log_dir: str):
+        from tensorboardX import SummaryWriter
+
+        self._log_dir = log_dir
+        self._writers: dict = {}
+        self._summary_writer = SummaryWriter
+
+    def write(self, record: dict) -> None:
+        lane = record.get("lane")
+        if lane not in self._writers:
+            sub = self._log_dir if lane is None else os.path.join(self._log_dir, f"lane{lane}")
+            self._writers[lane] = self._summary_writer(sub)
+        writer = self._writers[lane]
+        for key, value in record.items():
+            if key not in self.SKIP and isinstance(value, int | float) and value is not None:
+                writer.add_scalar(key, value, record["env_step"])
+
+    def close(self) -> None:
+        for writer in self._writers.values():
+            writer.close()
+
+
+class MetricsWriter:
+    """metrics.jsonl plus TensorBoard events: one `write(record)` feeds both."""
+
+    def __init__(self, jsonl_path: str, tensorboard_dir: str):
+        self.path = jsonl_path
+        self._sinks = [JsonlWriter(jsonl_path), TensorBoardWriter(tensorboard_dir)]
+
+    def write(self, record: dict) -> None:
+        for sink in self._sinks:
+            sink.write(record)
+
+    def close(self) -> None:
+        for sink in self._sinks:
+            sink.close()
 
 
 def read_jsonl(path: str) -> list[dict]:

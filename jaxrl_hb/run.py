@@ -7,6 +7,7 @@ command that resumes; `--resume DIR` continues bit-identically from the last che
 """
 
 import dataclasses
+import functools
 import os
 import signal
 import sys
@@ -16,6 +17,7 @@ from jaxrl_hb.cli import parse_args
 from jaxrl_hb.config import ConfigError, RunConfig, allocation, validate, validate_sweep
 
 EXIT_BAD_INPUT = 2
+EXIT_NON_FINITE = 3
 EXIT_INTERRUPTED = 130
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -66,6 +68,10 @@ def prepare(argv=None) -> Plan:
     return Plan(config, resume_dir, resume=True, lanes=tuple(lanes))
 
 
+class NonFiniteError(RuntimeError):
+    """Training produced NaN/inf; the message names the metric and the step."""
+
+
 class StopRequest:
     """Turns SIGINT/SIGTERM into a flag checked between chunks (a chunk is never cut)."""
 
@@ -80,6 +86,35 @@ class StopRequest:
             raise KeyboardInterrupt
         self.signal_name = signal.Signals(signum).name
         self._say(f"{self.signal_name}: finishing this chunk, then checkpointing...")
+
+
+def first_non_finite(metrics, agent_state, num_lanes: int) -> str | None:
+    """Name the first lane metric (or parameter tree) that is NaN or infinite, else None.
+
+    metrics: host copy of ChunkMetrics with [lanes] leaves; agent_state: device pytree.
+    """
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    for lane in range(num_lanes):
+        if int(metrics.updates[lane]) > 0:
+            for name, values in metrics.agent.items():
+                if not np.isfinite(values[lane]):
+                    return f"{name} (lane {lane})"
+    floats = [x for x in jax.tree.leaves(agent_state) if jnp.issubdtype(x.dtype, jnp.floating)]
+    if not bool(_all_finite()(floats)):
+        return "the agent's parameters"
+    return None
+
+
+@functools.cache
+def _all_finite():
+    """One jitted check (compiled once per run), built lazily so `prepare` stays jax-free."""
+    import jax
+    import jax.numpy as jnp
+
+    return jax.jit(lambda xs: jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in xs])))
 
 
 def restore_or_explain(manager, template, out: str):
@@ -105,7 +140,7 @@ def train_run(plan: Plan) -> int:
     from jaxrl_hb import checkpoint, rundir
     from jaxrl_hb.compose import build_runtime, replay_nbytes, stack_lanes
     from jaxrl_hb.config import lane_values
-    from jaxrl_hb.logging import JsonlWriter, Progress, chunk_record, lane_mean, read_jsonl
+    from jaxrl_hb.logging import MetricsWriter, Progress, chunk_record, lane_mean, read_jsonl
     from jaxrl_hb.plots import plot_run
 
     config, out, lanes = plan.config, plan.out, plan.lanes
@@ -146,13 +181,28 @@ def train_run(plan: Plan) -> int:
     if plan.resume:
         progress.say(f"resumed from the checkpoint at env step {int(state.env_steps[0]):,}")
 
-    writer = JsonlWriter(os.path.join(out, rundir.METRICS_FILE))
+    writer = MetricsWriter(
+        os.path.join(out, rundir.METRICS_FILE), os.path.join(out, rundir.TENSORBOARD_DIR)
+    )
     stop = StopRequest(progress.say)
     progress.say("compiling the training chunk (first chunk includes compilation)...")
     start = time.perf_counter() - elapsed_before
     for chunk_index in range(first_chunk, config.num_chunks):
         state, metrics = run_chunk(state, hparams)
         metrics = jax.device_get(metrics)
+        bad = first_non_finite(metrics, state.agent, len(lanes))
+        if bad is not None:
+            # Nothing of this chunk is saved: the checkpoints on disk are all good ones.
+            manager.wait_until_finished()
+            writer.close()
+            kept = manager.latest_step()
+            runtime.close()
+            raise NonFiniteError(
+                f"non-finite {bad} in the chunk ending at env step "
+                f"{int(metrics.env_steps[0]):,}; stopped. The last good checkpoint "
+                + (f"(env step {kept:,}) is kept" if kept is not None else "does not exist yet")
+                + f" in {out}; lower the learning rates and start again"
+            )
         records = [
             chunk_record(jax.tree.map(lambda x, i=i: x[i], metrics)) for i in range(len(lanes))
         ]
@@ -228,6 +278,9 @@ def main(argv=None) -> int:
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except NonFiniteError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return EXIT_NON_FINITE
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)

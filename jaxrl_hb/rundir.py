@@ -11,6 +11,7 @@ METRICS_FILE = "metrics.jsonl"
 EVAL_FILE = "eval.json"
 CHECKPOINT_DIR = "checkpoints"
 PLOTS_DIR = "plots"
+TENSORBOARD_DIR = "tensorboard"
 
 
 def default_out(config: RunConfig) -> str:

@@ -27,7 +27,7 @@ from jaxrl_hb.agents import Agent
 from jaxrl_hb.agents.ddpg import _select
 from jaxrl_hb.buffers import BufferState
 from jaxrl_hb.frame_replay import FrameItem, FrameReplay
-from jaxrl_hb.train import ChunkMetrics, _masked_mean
+from jaxrl_hb.train import ChunkMetrics, _masked_mean, _zero_unlearned
 from jaxrl_hb.types import PyTree
 
 
@@ -200,7 +200,7 @@ def make_host_train(
         over_f = per_lane(over).astype(jnp.float32)
         learned = jnp.moveaxis(started, 1, 0).astype(jnp.float32)  # [lanes, periods]
         agent_metrics = {
-            k: jax.vmap(_masked_mean)(jnp.moveaxis(jnp.nan_to_num(v), 1, 0), learned)
+            k: jax.vmap(_masked_mean)(_zero_unlearned(jnp.moveaxis(v, 1, 0), learned), learned)
             for k, v in metrics.items()
         }
         if agent.exploration is not None:

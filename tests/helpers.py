@@ -61,3 +61,27 @@ def probe_trainer(
         capacity_of=lambda hparams: hparams.memory_size,
     )
     return env, agent, trainer
+
+
+def tensorboard_scalars(log_dir) -> dict:
+    """{tag: [(step, value), ...]} from the TensorBoard event files under log_dir.
+
+    Event files are TFRecords (u64 length, u32 crc, payload, u32 crc) of Event protos.
+    """
+    import pathlib
+    import struct
+
+    from tensorboardX.proto import event_pb2
+
+    scalars: dict = {}
+    for path in sorted(pathlib.Path(log_dir).rglob("events.out.tfevents.*")):
+        data = path.read_bytes()
+        offset = 0
+        while offset < len(data):
+            (length,) = struct.unpack("<Q", data[offset : offset + 8])
+            payload = data[offset + 12 : offset + 12 + length]
+            offset += 12 + length + 4
+            event = event_pb2.Event.FromString(payload)
+            for value in event.summary.value:
+                scalars.setdefault(value.tag, []).append((event.step, value.simple_value))
+    return scalars

@@ -10,6 +10,8 @@ import pytest
 from jaxrl_hb.cli import build_parser
 from jaxrl_hb.run import main
 
+from helpers import tensorboard_scalars
+
 TINY = [
     "--physics",
     "euler-4iter",
@@ -70,6 +72,9 @@ def test_cli_trains_and_fills_the_run_directory(tmp_path):
     assert records[-1]["critic_loss"] is not None and records[-1]["updates"] == 10 * 2
 
     assert sorted(os.listdir(out / "checkpoints")) == ["100", "40", "80"]
+    scalars = tensorboard_scalars(out / "tensorboard")  # the same scalars as metrics.jsonl
+    assert [step for step, _ in scalars["critic_loss"]] == [40, 60, 80, 100]
+    assert scalars["critic_loss"][-1][1] == pytest.approx(records[-1]["critic_loss"], rel=1e-6)
     assert sorted(os.listdir(out / "plots")) == ["losses.png", "returns.png"]
     for png in ("losses.png", "returns.png"):
         assert (out / "plots" / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -160,3 +165,15 @@ def test_paper_preset_is_table_ii():
     assert (cfg.memory_size, cfg.batch_size) == (200_000, 32)
     assert (cfg.twin_critics, cfg.target_noise, cfg.policy_delay) == (False, 0.0, 1)  # DDPG
     assert parse_config(["--preset", "paper", "--gamma", "0.8"]).gamma == 0.8  # flags win
+
+
+def test_non_finite_loss_stops_the_run_and_keeps_good_checkpoints(tmp_path, capsys):
+    out = tmp_path / "run"
+    # Learning rates this large overflow the critic within a few updates.
+    code = main([*TINY, "--actor-lr", "1e30", "--critic-lr", "1e30", "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert code == 3
+    assert err.startswith("error: non-finite ") and "at env step" in err, err
+    records = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert all(r["updates"] == 0 for r in records)  # the bad chunk is not logged
+    assert not (out / "eval.json").exists()

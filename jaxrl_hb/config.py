@@ -104,6 +104,11 @@ class RunConfig:
     seeds: int = _f(1, "number of seeds per grid point: seed, seed+1, ... (lanes of one vmap)")
     sweep: tuple = _f((), "grid of swept fields, set by giving a sweepable flag a comma list")
 
+    def __post_init__(self):
+        # No env given: the algorithm's own (an unknown algo is reported by `validate`).
+        if not self.env and self.algo in ENV_OF:
+            object.__setattr__(self, "env", ENV_OF[self.algo])
+
     @property
     def updates_per_step(self) -> int:
         """DDPG: gradient updates per vector env step."""

@@ -106,17 +106,8 @@ def make_frame_buffer(max_capacity: int, batch_size: int, num_envs: int) -> Repl
         )
 
     def add(state: BufferState, item: FrameItem) -> BufferState:
-        item = item.replace(action=item.action.astype(jnp.uint8))
-        data = jax.tree.map(
-            lambda buf, x: jax.lax.dynamic_update_slice_in_dim(buf, x[None], state.position, 0),
-            state.data,
-            item,
-        )
-        return state.replace(
-            data=data,
-            position=(state.position + 1) % state.capacity,
-            size=jnp.minimum(state.size + 1, state.capacity),
-        )
+        one = jax.tree.map(lambda x: x[None], (state, item))
+        return jax.tree.map(lambda x: x[0], add_lanes(*one))
 
     def add_lanes(state: BufferState, item: FrameItem) -> BufferState:
         """`add` for lane-stacked states (leaves [lanes, ...]), in place.

@@ -170,7 +170,7 @@ DQN_PRESETS = {
     "default": dict(_DQN_SHARED, memory_size=500_000, learning_starts=20_000),
     # The paper's Table I: lr 2.5e-4, gamma 0.99, 800k explore steps, epsilon 1 -> 0.1,
     # memory 200k, batch 32. What it leaves open follows Mnih et al. 2015: plain (not
-    # double) DQN, 50k steps before learning, a target copy every 10k agent steps.
+    # double) DQN, 50k steps before learning, a target copy every 10k updates.
     "paper": dict(
         _DQN_SHARED,
         lr=2.5e-4,
@@ -179,7 +179,7 @@ DQN_PRESETS = {
         epsilon_end=0.1,
         memory_size=200_000,
         learning_starts=50_000,
-        target_update_every=2_500,
+        target_update_every=10_000,
         double_dqn=False,
     ),
 }

@@ -49,12 +49,12 @@ class Trainer(NamedTuple):
     run_chunk: Callable[[TrainState, PyTree], tuple[TrainState, ChunkMetrics]]
 
 
-def _zero_unlearned(values: chex.Array, learned: chex.Array) -> chex.Array:
+def zero_unlearned(values: chex.Array, learned: chex.Array) -> chex.Array:
     """Zero the (NaN) metrics of steps without updates; a NaN from a real update stays."""
     return jnp.where(learned > 0, values, 0.0)
 
 
-def _masked_mean(values: chex.Array, weights: chex.Array) -> chex.Array:
+def masked_mean(values: chex.Array, weights: chex.Array) -> chex.Array:
     total = jnp.sum(weights)
     return jnp.where(total > 0, jnp.sum(values * weights) / jnp.maximum(total, 1), jnp.nan)
 
@@ -130,12 +130,10 @@ def make_train(
         chunk = ChunkMetrics(
             env_steps=state.env_steps,
             episodes=jnp.sum(done.astype(jnp.int32)),
-            episode_return=_masked_mean(returns, done_f),
-            episode_length=_masked_mean(lengths.astype(jnp.float32), done_f),
+            episode_return=masked_mean(returns, done_f),
+            episode_length=masked_mean(lengths.astype(jnp.float32), done_f),
             updates=jnp.sum(learning.astype(jnp.int32)) * updates_per_step,
-            agent={
-                k: _masked_mean(_zero_unlearned(v, learned), learned) for k, v in metrics.items()
-            },
+            agent={k: masked_mean(zero_unlearned(v, learned), learned) for k, v in metrics.items()},
         )
         return state, chunk
 

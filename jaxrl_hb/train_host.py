@@ -24,10 +24,10 @@ import jax.numpy as jnp
 from flax import struct
 
 from jaxrl_hb.agents import Agent
-from jaxrl_hb.agents.ddpg import _select
+from jaxrl_hb.agents.common import select_tree
 from jaxrl_hb.buffers import BufferState
 from jaxrl_hb.frame_replay import FrameItem, FrameReplay
-from jaxrl_hb.train import ChunkMetrics, _masked_mean, _zero_unlearned
+from jaxrl_hb.train import ChunkMetrics, masked_mean, zero_unlearned
 from jaxrl_hb.types import PyTree
 
 
@@ -151,7 +151,7 @@ def make_host_train(
             new_agent, metrics = agent.update(agent_state, batch, hp, key)
             # A lane still before its own learning_starts (sweeps may differ) keeps still.
             started = env_steps >= hp.learning_starts
-            return _select(started, new_agent, agent_state), metrics, started
+            return select_tree(started, new_agent, agent_state), metrics, started
 
         agent_state, key, metrics, started = state.agent, state.key, [], None
         for _ in range(updates_per_period):  # unrolled on purpose: no conv in a loop body
@@ -200,7 +200,7 @@ def make_host_train(
         over_f = per_lane(over).astype(jnp.float32)
         learned = jnp.moveaxis(started, 1, 0).astype(jnp.float32)  # [lanes, periods]
         agent_metrics = {
-            k: jax.vmap(_masked_mean)(_zero_unlearned(jnp.moveaxis(v, 1, 0), learned), learned)
+            k: jax.vmap(masked_mean)(zero_unlearned(jnp.moveaxis(v, 1, 0), learned), learned)
             for k, v in metrics.items()
         }
         if agent.exploration is not None:
@@ -208,8 +208,8 @@ def make_host_train(
         chunk = ChunkMetrics(
             env_steps=state.env_steps,
             episodes=jnp.sum(per_lane(over).astype(jnp.int32), axis=1),
-            episode_return=jax.vmap(_masked_mean)(per_lane(score), over_f),
-            episode_length=jax.vmap(_masked_mean)(per_lane(length).astype(jnp.float32), over_f),
+            episode_return=jax.vmap(masked_mean)(per_lane(score), over_f),
+            episode_length=jax.vmap(masked_mean)(per_lane(length).astype(jnp.float32), over_f),
             updates=jnp.sum(learned, axis=1).astype(jnp.int32) * updates_per_period,
             agent=agent_metrics,
         )

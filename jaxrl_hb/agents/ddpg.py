@@ -18,6 +18,7 @@ import optax
 from flax import struct
 
 from jaxrl_hb.agents import Agent
+from jaxrl_hb.agents.common import apply_lr, select_tree
 from jaxrl_hb.networks import Actor, Critic
 from jaxrl_hb.types import PyTree, Transition
 
@@ -52,14 +53,6 @@ class DDPGState:
 # Adam without its learning rate: the rate is applied from hparams inside `update`, so
 # it stays an array leaf that a sweep can vary instead of a constant frozen in a closure.
 _adam = optax.scale_by_adam()
-
-
-def _apply_lr(updates: PyTree, lr: chex.Array) -> PyTree:
-    return jax.tree.map(lambda u: -lr * u, updates)
-
-
-def _select(pred: chex.Array, on_true: PyTree, on_false: PyTree) -> PyTree:
-    return jax.tree.map(lambda a, b: jnp.where(pred, a, b), on_true, on_false)
 
 
 def soft_update(target: PyTree, online: PyTree, tau: chex.Array) -> PyTree:
@@ -154,7 +147,7 @@ def make_ddpg(
         )
         c_updates, critic_opt_state = _adam.update(c_grads, state.critic_opt_state)
         critic_params = optax.apply_updates(
-            state.critic_params, _apply_lr(c_updates, hparams.critic_lr)
+            state.critic_params, apply_lr(c_updates, hparams.critic_lr)
         )
 
         a_loss, a_grads = jax.value_and_grad(actor_loss)(
@@ -162,18 +155,18 @@ def make_ddpg(
         )
         a_updates, new_actor_opt_state = _adam.update(a_grads, state.actor_opt_state)
         new_actor_params = optax.apply_updates(
-            state.actor_params, _apply_lr(a_updates, hparams.actor_lr)
+            state.actor_params, apply_lr(a_updates, hparams.actor_lr)
         )
         # Delayed policy updates: the actor and both targets move on every N-th update.
         move = (state.updates + 1) % hparams.policy_delay == 0
-        actor_params = _select(move, new_actor_params, state.actor_params)
-        actor_opt_state = _select(move, new_actor_opt_state, state.actor_opt_state)
-        target_actor = _select(
+        actor_params = select_tree(move, new_actor_params, state.actor_params)
+        actor_opt_state = select_tree(move, new_actor_opt_state, state.actor_opt_state)
+        target_actor = select_tree(
             move,
             soft_update(state.target_actor_params, actor_params, hparams.tau),
             state.target_actor_params,
         )
-        target_critic = _select(
+        target_critic = select_tree(
             move,
             soft_update(state.target_critic_params, critic_params, hparams.tau),
             state.target_critic_params,

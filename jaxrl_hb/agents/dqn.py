@@ -16,7 +16,7 @@ from flax import linen as nn
 from flax import struct
 
 from jaxrl_hb.agents import Agent
-from jaxrl_hb.agents.ddpg import _apply_lr, _select
+from jaxrl_hb.agents.common import apply_lr, select_tree
 from jaxrl_hb.types import PyTree, Transition
 
 # Adam's epsilon from Dopamine's DQN (1.5e-4, i.e. 0.01 / batch 32): the default 1e-8
@@ -104,12 +104,12 @@ def make_dqn(q_network: nn.Module, obs_example: chex.Array, num_actions: int, do
             state.params, q_network, batch, target_q
         )
         updates, opt_state = _adam.update(grads, state.opt_state)
-        params = optax.apply_updates(state.params, _apply_lr(updates, hparams.lr))
+        params = optax.apply_updates(state.params, apply_lr(updates, hparams.lr))
         count = state.updates + 1
         refresh = count % hparams.target_update_every == 0
         new_state = DQNState(
             params=params,
-            target_params=_select(refresh, params, state.target_params),
+            target_params=select_tree(refresh, params, state.target_params),
             opt_state=opt_state,
             updates=count,
         )

@@ -4,13 +4,15 @@ All lanes' envs live in one host vector env (`lanes * envs` games, each lane's s
 apart), stepped once per vector step through `host.py`'s ordered callback.
 """
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from jaxrl_hb.agents.dqn import make_dqn
 from jaxrl_hb.compose import Runtime
-from jaxrl_hb.config import RunConfig
+from jaxrl_hb.config import RunConfig, to_hparams
 from jaxrl_hb.envs.atari import FRAME_SHAPE, SEEDS_PER_LANE, STACK, BreakoutHost, host_seeds
 from jaxrl_hb.frame_replay import make_frame_buffer
 from jaxrl_hb.host import make_host_step
@@ -81,7 +83,7 @@ def build_dqn_runtime(config: RunConfig, lanes: list[RunConfig], host_factory=No
         steps = int(np.asarray(state.env_steps)[0])
         return state.replace(obs=reset_host(restart=steps), first=jnp.ones_like(state.first))
 
-    evaluate = make_dqn_evaluate(agent, host.num_actions, config, lane_seeds, host_factory)
+    evaluate = make_dqn_evaluate(agent, config, lane_seeds, host_factory)
     description = (
         f"{envs} ALE envs per lane ({num_lanes * envs} in one host call), 1 update per "
         f"{config.train_frequency} agent steps, chunk of {config.periods_per_chunk} periods "
@@ -90,7 +92,7 @@ def build_dqn_runtime(config: RunConfig, lanes: list[RunConfig], host_factory=No
     return Runtime(init, run_chunk, evaluate, reattach, host.close, description)
 
 
-def make_dqn_evaluate(agent, num_actions: int, config: RunConfig, lane_seeds, host_factory):
+def make_dqn_evaluate(agent, config: RunConfig, lane_seeds, host_factory):
     """evaluate(agent_state [lanes], keys [lanes]) -> (scores, lengths) [lanes, episodes].
 
     Each eval env plays one full game (all lives, unclipped score) with epsilon
@@ -98,14 +100,14 @@ def make_dqn_evaluate(agent, num_actions: int, config: RunConfig, lane_seeds, ho
     """
     num_lanes, episodes = len(lane_seeds), config.eval_episodes
 
+    # The agent's own epsilon-greedy `act`, with epsilon held at eval_epsilon.
+    eps = config.eval_epsilon
+    eval_hparams = to_hparams(dataclasses.replace(config, epsilon_start=eps, epsilon_end=eps))
+
     @jax.jit
     def eval_actions(agent_state, obs, keys):
         def one_lane(state, lane_obs, key):
-            explore_key, action_key = jax.random.split(key)
-            greedy = agent.greedy(state, lane_obs)
-            random = jax.random.randint(action_key, greedy.shape, 0, num_actions, jnp.int32)
-            explore = jax.random.uniform(explore_key, greedy.shape) < config.eval_epsilon
-            return jnp.where(explore, random, greedy)
+            return agent.act(state, lane_obs, key, eval_hparams, 0)
 
         return jax.vmap(one_lane)(agent_state, obs, keys)
 

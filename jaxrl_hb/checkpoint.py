@@ -47,10 +47,8 @@ def latest_step(directory: str) -> int | None:
     Finished steps are plain integer folder names; orbax writes into a `*-tmp` folder
     and renames it only once the save committed, so a half-written one is not counted.
     """
-    if not os.path.isdir(directory):
-        return None
-    steps = [int(name) for name in os.listdir(directory) if name.isdigit()]
-    return max(steps) if steps else None
+    steps = finished_steps(directory)
+    return steps[-1] if steps else None
 
 
 def make_manager(directory: str, max_to_keep: int = 3) -> ocp.CheckpointManager:
@@ -71,3 +69,35 @@ def restore(manager: ocp.CheckpointManager, like, step: int | None = None):
     abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, target)
     stored = manager.restore(step, args=ocp.args.StandardRestore(abstract))
     return from_storable(stored, like)
+
+
+def finished_steps(directory: str) -> list[int]:
+    """Every finished checkpoint step under `directory`, oldest first."""
+    if not os.path.isdir(directory):
+        return []
+    return sorted(int(name) for name in os.listdir(directory) if name.isdigit())
+
+
+def restore_agent(directory: str, step: int, agent_like):
+    """Only the agent state of checkpoint `step` (no replay is read): (agent, env_steps).
+
+    agent_like: the agent pytree (arrays or ShapeDtypeStructs, [lanes] leading axis).
+    Both trainers' states hold `agent` and `env_steps`; orbax's partial restore reads
+    just those, so evaluating a run needs a few MB, not its replay's GBs.
+    """
+    like = to_storable({"agent": agent_like})
+    target = jax.tree.map(ocp.utils.to_shape_dtype_struct, like)
+    lanes = jax.tree.leaves(target)[0].shape[0]
+    target["env_steps"] = jax.ShapeDtypeStruct((lanes,), jnp.int32)
+    # The manager saves its single item under "default" (ocp.args.StandardSave).
+    path = os.path.join(os.path.abspath(directory), str(step), "default")
+    restored = ocp.PyTreeCheckpointer().restore(
+        path,
+        args=ocp.args.PyTreeRestore(
+            item=target,
+            restore_args=ocp.checkpoint_utils.construct_restore_args(target),
+            partial_restore=True,
+        ),
+    )
+    agent = from_storable({"agent": restored["agent"]}, {"agent": agent_like})["agent"]
+    return agent, restored["env_steps"]

@@ -10,6 +10,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jaxrl_hb.agents import Agent
 from jaxrl_hb.agents.ddpg import make_ddpg
@@ -20,18 +21,31 @@ from jaxrl_hb.train import Trainer, make_evaluate, make_train
 from jaxrl_hb.types import Transition
 
 
+class Policy(NamedTuple):
+    """A trained agent's evaluation side, built without any training state.
+
+    evaluate(agent_state, keys) -> (returns [lanes, episodes], lengths): greedy episodes;
+    record(agent_state, lane, key) -> video.EpisodeVideo of one greedy episode of `lane`.
+    agent_state and keys have a leading [lanes] axis.
+    """
+
+    agent: Agent
+    evaluate: Callable
+    record: Callable
+
+
 class Runtime(NamedTuple):
     """What `run.py` drives; every state leaf and result has a leading [lanes] axis.
 
     init(keys, hparams) -> state; run_chunk(state, hparams) -> (state, ChunkMetrics);
-    evaluate(agent_state, keys) -> (returns [lanes, episodes], lengths);
+    policy: evaluation and videos (`Policy`);
     reattach(state) -> state after a restore (host envs restart their games);
     close() releases host envs.
     """
 
     init: Callable
     run_chunk: Callable
-    evaluate: Callable
+    policy: Policy
     reattach: Callable
     close: Callable
     description: str  # one line for the start of the run
@@ -73,6 +87,101 @@ def stack_lanes(lanes: list[RunConfig]):
     return jax.tree.map(lambda *x: jnp.stack(x), *[to_hparams(lane) for lane in lanes])
 
 
+def lane_keys(lanes: list[RunConfig]) -> tuple[jax.Array, jax.Array]:
+    """(train_keys, eval_keys), each [lanes]: both derived from the lane's seed only, so a
+    lane trains the same in any sweep and `jaxrl_hb.evaluate` repeats the final eval."""
+    keys = [jax.random.split(jax.random.key(lane.seed)) for lane in lanes]
+    return jnp.stack([k[0] for k in keys]), jnp.stack([k[1] for k in keys])
+
+
+def tree_nbytes(tree) -> int:
+    """Bytes of every array (or ShapeDtypeStruct) leaf of a pytree."""
+    return sum(
+        int(np.prod(leaf.shape)) * np.dtype(leaf.dtype).itemsize
+        for leaf in jax.tree.leaves(tree)
+        if not jnp.issubdtype(leaf.dtype, jax.dtypes.prng_key)
+    )
+
+
+def agent_nbytes(config: RunConfig) -> int:
+    """One lane's agent state (params, target params, optimizer state), from shapes only."""
+    agent = build_policy_agent(config)
+    return tree_nbytes(jax.eval_shape(agent.init, jax.random.key(0), to_hparams(config)))
+
+
+def env_nbytes(config: RunConfig, num_lanes: int) -> int:
+    """Env state of every lane's training envs plus the eval envs, from shapes only."""
+    if config.algo == "dqn":
+        from jaxrl_hb.envs.atari import ALE_BASE_BYTES, ALE_BYTES_PER_ENV
+
+        games = num_lanes * (config.num_envs + config.eval_episodes)
+        return ALE_BASE_BYTES + ALE_BYTES_PER_ENV * games
+    per_env = tree_nbytes(jax.eval_shape(HopperMJX(num_envs=1).reset, jax.random.key(0)))
+    return per_env * num_lanes * (config.num_envs + config.eval_episodes)
+
+
+def memory_estimate(config: RunConfig, num_lanes: int) -> dict[str, int]:
+    """Bytes the run's state will take, by part (replay, agent, env), before allocating.
+
+    XLA's temporaries (activations of one batch) are not counted: they are small next to
+    these for the batch sizes used here.
+    """
+    return {
+        "replay": replay_nbytes(config) * num_lanes,
+        "agent": agent_nbytes(config) * num_lanes,
+        "env": env_nbytes(config, num_lanes),
+    }
+
+
+def build_policy_agent(config: RunConfig) -> Agent:
+    """The agent of `config`'s algorithm, with its network sizes (no state is built)."""
+    if config.algo == "dqn":
+        from jaxrl_hb.compose_dqn import make_dqn_agent
+
+        return make_dqn_agent(config)
+    return make_ddpg(
+        HopperMJX.obs_dim,
+        HopperMJX.action_dim,
+        config.actor_hidden,
+        config.critic_hidden,
+        config.critic_layer_norm,
+        num_critics=2 if config.twin_critics else 1,
+    )
+
+
+def build_policy(config: RunConfig, lanes: list[RunConfig]) -> Policy:
+    """Evaluation and video of `config`'s algorithm, with no training state or envs."""
+    if config.algo == "dqn":
+        from jaxrl_hb.compose_dqn import build_dqn_policy
+
+        return build_dqn_policy(config, lanes)
+    agent = build_policy_agent(config)
+    eval_env = HopperMJX(num_envs=config.eval_episodes, physics=config.physics)
+    return Policy(
+        agent=agent,
+        evaluate=jax.jit(jax.vmap(make_evaluate(eval_env, agent))),
+        record=make_hopper_recorder(agent, config),
+    )
+
+
+def make_hopper_recorder(agent: Agent, config: RunConfig) -> Callable:
+    """record(agent_state [lanes], lane, key) -> EpisodeVideo of one greedy Hopper episode."""
+    from jaxrl_hb.video import HOPPER_FRAME_STRIDE, EpisodeVideo, render_hopper
+
+    env = HopperMJX(num_envs=1, physics=config.physics)
+    rollout = jax.jit(make_evaluate(env, agent, record=lambda state: state.physics.qpos))
+
+    def record(agent_state, lane: int, key) -> EpisodeVideo:
+        one_lane = jax.tree.map(lambda x: x[lane], agent_state)
+        total, length, qpos = jax.device_get(rollout(one_lane, key))
+        steps = int(length[0])
+        frames = render_hopper(env.mj_model, qpos[:steps, 0][::HOPPER_FRAME_STRIDE])
+        fps = 1.0 / (env.dt * HOPPER_FRAME_STRIDE)
+        return EpisodeVideo(frames=frames, fps=fps, score=float(total[0]), length=steps)
+
+    return record
+
+
 def build_runtime(config: RunConfig, lanes: list[RunConfig]) -> Runtime:
     """The laned runtime of `config`'s algorithm (`config`: the static shared settings)."""
     if config.algo == "dqn":
@@ -80,10 +189,15 @@ def build_runtime(config: RunConfig, lanes: list[RunConfig]) -> Runtime:
 
         return build_dqn_runtime(config, lanes)
     parts = build(config)
+    policy = Policy(
+        agent=parts.agent,
+        evaluate=jax.jit(jax.vmap(parts.evaluate)),
+        record=make_hopper_recorder(parts.agent, config),
+    )
     return Runtime(
         init=jax.jit(jax.vmap(parts.trainer.init)),
         run_chunk=jax.jit(jax.vmap(parts.trainer.run_chunk), donate_argnums=0),
-        evaluate=jax.jit(jax.vmap(parts.evaluate)),
+        policy=policy,
         reattach=lambda state: state,
         close=lambda: None,
         description=f"{config.num_envs} MJX envs per lane, "
@@ -94,14 +208,7 @@ def build_runtime(config: RunConfig, lanes: list[RunConfig]) -> Runtime:
 def build(config: RunConfig) -> Components:
     env = HopperMJX(num_envs=config.num_envs, physics=config.physics)
     eval_env = HopperMJX(num_envs=config.eval_episodes, physics=config.physics)
-    agent = make_ddpg(
-        env.obs_dim,
-        env.action_dim,
-        config.actor_hidden,
-        config.critic_hidden,
-        config.critic_layer_norm,
-        num_critics=2 if config.twin_critics else 1,
-    )
+    agent = build_policy_agent(config)
     buffer = make_uniform_buffer(
         config.memory_size,
         config.batch_size,

@@ -11,9 +11,16 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxrl_hb.agents.dqn import make_dqn
-from jaxrl_hb.compose import Runtime
+from jaxrl_hb.compose import Policy, Runtime
 from jaxrl_hb.config import RunConfig, to_hparams
-from jaxrl_hb.envs.atari import FRAME_SHAPE, SEEDS_PER_LANE, STACK, BreakoutHost, host_seeds
+from jaxrl_hb.envs.atari import (
+    BREAKOUT_ACTIONS,
+    FRAME_SHAPE,
+    SEEDS_PER_LANE,
+    STACK,
+    BreakoutHost,
+    host_seeds,
+)
 from jaxrl_hb.frame_replay import make_frame_buffer
 from jaxrl_hb.host import make_host_step
 from jaxrl_hb.networks import NatureQNetwork
@@ -21,6 +28,10 @@ from jaxrl_hb.train_host import make_host_train
 
 # Evaluation games are seeded half a lane's seed range away from the training games.
 EVAL_SEED_OFFSET = SEEDS_PER_LANE // 2
+# Breakout videos: one frame per agent step (4 emulator frames of 1/60 s), so real time.
+BREAKOUT_FPS = 15.0
+# A weak agent can idle for a whole eval game (27k steps); a video stops at 4,500 (5 min).
+VIDEO_MAX_STEPS = 4_500
 
 
 def chunk_unroll(config: RunConfig) -> int:
@@ -32,14 +43,35 @@ def chunk_unroll(config: RunConfig) -> int:
     return config.periods_per_chunk if jax.default_backend() == "cpu" else 1
 
 
+def default_host(num_envs: int) -> BreakoutHost:
+    return BreakoutHost(num_envs, num_threads=0)
+
+
+def make_dqn_agent(config: RunConfig):
+    """The Nature-CNN DQN agent on 4x84x84 uint8 Breakout stacks (no state is built)."""
+    obs_example = jnp.zeros((STACK,) + FRAME_SHAPE, jnp.uint8)
+    q_network = NatureQNetwork(BREAKOUT_ACTIONS)
+    return make_dqn(q_network, obs_example, BREAKOUT_ACTIONS, double=config.double_dqn)
+
+
+def build_dqn_policy(config: RunConfig, lanes: list[RunConfig], host_factory=None) -> Policy:
+    """Greedy evaluation and videos of DQN lanes, on their own (host) Breakout games."""
+    host_factory = host_factory or default_host
+    agent = make_dqn_agent(config)
+    lane_seeds = np.array([lane.seed for lane in lanes])
+    choose = make_eval_actions(agent, config)
+    evaluate = make_dqn_evaluate(choose, config, lane_seeds, host_factory)
+    record = make_breakout_recorder(choose, config, lane_seeds, host_factory)
+    return Policy(agent=agent, evaluate=evaluate, record=record)
+
+
 def build_dqn_runtime(config: RunConfig, lanes: list[RunConfig], host_factory=None) -> Runtime:
     """host_factory(num_envs) -> host env (default: ALE Breakout); tests pass a fake."""
-    host_factory = host_factory or (lambda n: BreakoutHost(n, num_threads=0))
+    host_factory = host_factory or default_host
     num_lanes, envs = len(lanes), config.num_envs
     host = host_factory(num_lanes * envs)
-    obs_example = jnp.zeros((STACK,) + FRAME_SHAPE, jnp.uint8)
-    q_network = NatureQNetwork(host.num_actions)
-    agent = make_dqn(q_network, obs_example, host.num_actions, double=config.double_dqn)
+    policy = build_dqn_policy(config, lanes, host_factory)
+    agent = policy.agent
     buffer = make_frame_buffer(config.memory_size, config.batch_size, envs)
     trainer = make_host_train(
         make_host_step(host),
@@ -83,16 +115,60 @@ def build_dqn_runtime(config: RunConfig, lanes: list[RunConfig], host_factory=No
         steps = int(np.asarray(state.env_steps)[0])
         return state.replace(obs=reset_host(restart=steps), first=jnp.ones_like(state.first))
 
-    evaluate = make_dqn_evaluate(agent, config, lane_seeds, host_factory)
     description = (
         f"{envs} ALE envs per lane ({num_lanes * envs} in one host call), 1 update per "
         f"{config.train_frequency} agent steps, chunk of {config.periods_per_chunk} periods "
         f"(unroll {chunk_unroll(config)})"
     )
-    return Runtime(init, run_chunk, evaluate, reattach, host.close, description)
+    return Runtime(init, run_chunk, policy, reattach, host.close, description)
 
 
-def make_dqn_evaluate(agent, config: RunConfig, lane_seeds, host_factory):
+def make_eval_actions(agent, config: RunConfig):
+    """actions(agent_state [lanes], obs [lanes, n, 4, 84, 84], keys [lanes], step) -> [lanes, n]:
+    the agent's own epsilon-greedy `act`, with epsilon held at `eval_epsilon`."""
+    eps = config.eval_epsilon
+    eval_hparams = to_hparams(dataclasses.replace(config, epsilon_start=eps, epsilon_end=eps))
+
+    @jax.jit
+    def actions(agent_state, obs, keys, step):
+        step_keys = jax.vmap(jax.random.fold_in, (0, None))(keys, step)
+
+        def one_lane(state, lane_obs, key):
+            return agent.act(state, lane_obs, key, eval_hparams, 0)
+
+        return jax.vmap(one_lane)(agent_state, obs, step_keys)
+
+    return actions
+
+
+def play_games(host, seeds, choose, num_lanes: int, max_steps: int, on_step=None):
+    """Play one full game in each of `host`'s envs (lanes x games per lane, lane-major).
+
+    choose(obs [lanes, n, ...], step) -> actions [lanes, n]; on_step(actions [envs]) sees
+    every action sent (the video twin replays them). Returns scores, lengths [envs]:
+    unclipped game score and agent steps, counted until each game's end or `max_steps`.
+    """
+    obs = host.reset(seeds)
+    scores = np.zeros(host.num_envs, np.float32)
+    lengths = np.zeros(host.num_envs, np.int32)
+    running = np.ones(host.num_envs, bool)
+    for step in range(max_steps):
+        lane_obs = obs.reshape((num_lanes, -1) + obs.shape[1:])
+        actions = np.asarray(choose(lane_obs, step)).reshape(-1)
+        out = host.step(actions)
+        if on_step is not None:
+            on_step(actions)
+        scores += np.where(running, out.reward, 0.0)
+        lengths += running
+        running &= ~out.game_over
+        obs = out.obs
+        if not running.any():
+            break
+    host.close()
+    return scores, lengths
+
+
+def make_dqn_evaluate(choose, config: RunConfig, lane_seeds, host_factory):
     """evaluate(agent_state [lanes], keys [lanes]) -> (scores, lengths) [lanes, episodes].
 
     Each eval env plays one full game (all lives, unclipped score) with epsilon
@@ -100,35 +176,42 @@ def make_dqn_evaluate(agent, config: RunConfig, lane_seeds, host_factory):
     """
     num_lanes, episodes = len(lane_seeds), config.eval_episodes
 
-    # The agent's own epsilon-greedy `act`, with epsilon held at eval_epsilon.
-    eps = config.eval_epsilon
-    eval_hparams = to_hparams(dataclasses.replace(config, epsilon_start=eps, epsilon_end=eps))
-
-    @jax.jit
-    def eval_actions(agent_state, obs, keys):
-        def one_lane(state, lane_obs, key):
-            return agent.act(state, lane_obs, key, eval_hparams, 0)
-
-        return jax.vmap(one_lane)(agent_state, obs, keys)
-
     def evaluate(agent_state, keys):
         host = host_factory(num_lanes * episodes)
-        obs = host.reset(host_seeds(lane_seeds, episodes) + EVAL_SEED_OFFSET)
-        scores = np.zeros(num_lanes * episodes, np.float32)
-        lengths = np.zeros(num_lanes * episodes, np.int32)
-        running = np.ones(num_lanes * episodes, bool)
-        for step in range(config.eval_max_steps):
-            step_keys = jax.vmap(jax.random.fold_in, (0, None))(keys, step)
-            lane_obs = obs.reshape((num_lanes, episodes) + obs.shape[1:])
-            actions = np.asarray(eval_actions(agent_state, lane_obs, step_keys)).reshape(-1)
-            out = host.step(actions)
-            scores += np.where(running, out.reward, 0.0)
-            lengths += running
-            running &= ~out.game_over
-            obs = out.obs
-            if not running.any():
-                break
-        host.close()
+        seeds = host_seeds(lane_seeds, episodes) + EVAL_SEED_OFFSET
+        scores, lengths = play_games(
+            host,
+            seeds,
+            lambda obs, step: choose(agent_state, obs, keys, step),
+            num_lanes,
+            config.eval_max_steps,
+        )
         return scores.reshape(num_lanes, episodes), lengths.reshape(num_lanes, episodes)
 
     return evaluate
+
+
+def make_breakout_recorder(choose, config: RunConfig, lane_seeds, host_factory):
+    """record(agent_state [lanes], lane, key) -> EpisodeVideo of the lane's first eval game
+    (the same game as its first `evaluate` episode), at most VIDEO_MAX_STEPS agent steps."""
+    from jaxrl_hb.envs.atari import BreakoutRGBTwin
+    from jaxrl_hb.video import EpisodeVideo
+
+    def record(agent_state, lane: int, key):
+        one_lane = jax.tree.map(lambda x: x[lane : lane + 1], agent_state)
+        seeds = host_seeds(lane_seeds[lane : lane + 1], 1) + EVAL_SEED_OFFSET
+        twin = BreakoutRGBTwin(1)
+        frames = [twin.reset(seeds)[0]]
+        scores, lengths = play_games(
+            host_factory(1),
+            seeds,
+            lambda obs, step: choose(one_lane, obs, key[None], step),
+            1,
+            min(config.eval_max_steps, VIDEO_MAX_STEPS),
+            on_step=lambda actions: frames.append(twin.step(actions)[0]),
+        )
+        twin.close()
+        steps = int(lengths[0])
+        return EpisodeVideo(np.stack(frames[: steps + 1]), BREAKOUT_FPS, float(scores[0]), steps)
+
+    return record

@@ -100,6 +100,9 @@ class RunConfig:
     eval_episodes: int = _f(10, "greedy episodes in the final evaluation")
     eval_every: int = _f(0, "also run the greedy evaluation every N chunks (0: only at the end)")
     checkpoint_every: int = _f(20, "save an orbax checkpoint every N chunks (and at the end)")
+    video_every: int = _f(
+        0, "record a greedy episode of lane 0 to videos/ every N chunks and at the end (0: off)"
+    )
     # -- sweeps: every lane trains in one vmapped program ----------------------------
     seeds: int = _f(1, "number of seeds per grid point: seed, seed+1, ... (lanes of one vmap)")
     sweep: tuple = _f((), "grid of swept fields, set by giving a sweepable flag a comma list")
@@ -225,8 +228,9 @@ def validate(config: RunConfig) -> RunConfig:
     ):
         if getattr(config, name) < 1:
             bad(name, "a positive integer")
-    if config.eval_every < 0:
-        bad("eval_every", "0 (off) or a positive number of chunks")
+    for name in ("eval_every", "video_every"):
+        if getattr(config, name) < 0:
+            bad(name, "0 (off) or a positive number of chunks")
     if config.seed < 0:
         bad("seed", "a non-negative integer")
     if not 0.0 < config.gamma <= 1.0:

@@ -8,7 +8,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 
-def _series(records: list[dict], key: str):
+def series(records: list[dict], key: str):
     points = [(r["env_step"], r[key]) for r in records if r.get(key) is not None]
     return [p[0] for p in points], [p[1] for p in points]
 
@@ -49,10 +49,10 @@ def plot_run(records: list[dict], plots_dir: str, title: str) -> list[str]:
     fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
     for name, rows in lanes.items():
         prefix = "" if len(lanes) == 1 else f"{name}: "
-        line = ax.plot(*_series(rows, "episode_return"), label=f"{prefix}training return")[0]
+        line = ax.plot(*series(rows, "episode_return"), label=f"{prefix}training return")[0]
         if any(r.get("eval_return") is not None for r in rows):
             ax.plot(
-                *_series(rows, "eval_return"),
+                *series(rows, "eval_return"),
                 "o--",
                 color=line.get_color(),
                 label=f"{prefix}greedy return (eval)",
@@ -77,7 +77,7 @@ def plot_run(records: list[dict], plots_dir: str, title: str) -> list[str]:
     )
     for ax, key in zip(axes[0], loss_keys):
         for rows in lanes.values():
-            ax.plot(*_series(rows, key))
+            ax.plot(*series(rows, key))
         ax.set_xlabel("env steps")
         ax.set_ylabel(key.replace("_", " "))
         ax.grid(alpha=0.3)

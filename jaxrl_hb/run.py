@@ -28,24 +28,49 @@ class Plan:
     out: str
     resume: bool
     lanes: tuple  # one scalar RunConfig per vmapped lane (a single run is one lane)
+    memory: dict  # bytes the run's state will take, by part (`check_memory`)
 
 
-MEMORY_FRACTION = 0.8  # of physical RAM that the replay may take
+MEMORY_FRACTION = 0.8  # of the memory that holds the run's state (RAM on CPU)
 
 
-def check_memory(config: RunConfig, num_lanes: int) -> None:
-    """Refuse a replay that cannot fit in this machine's memory, before allocating it."""
-    from jaxrl_hb.compose import replay_nbytes
+def memory_limit() -> tuple[int, str]:
+    """(bytes, what they are) that the run's state may take on the default device."""
+    import jax
 
-    needed = replay_nbytes(allocation(config)) * num_lanes
+    device = jax.devices()[0]
+    stats = device.memory_stats() if device.platform != "cpu" else None
+    if stats and "bytes_limit" in stats:
+        return int(MEMORY_FRACTION * stats["bytes_limit"]), f"{device.device_kind} memory"
     total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    if needed > MEMORY_FRACTION * total:
+    return int(MEMORY_FRACTION * total), "this machine's RAM"
+
+
+def check_memory(config: RunConfig, num_lanes: int) -> dict[str, int]:
+    """Refuse a run whose replay, agent and env state cannot fit, before allocating any.
+
+    Returns the estimate by part (bytes) for the start-of-run report.
+    """
+    from jaxrl_hb.compose import memory_estimate
+
+    estimate = memory_estimate(allocation(config), num_lanes)
+    needed = sum(estimate.values())
+    limit, where = memory_limit()
+    if needed > limit:
+        shared = allocation(config)
+        # Name the setting behind the largest part: that is the one to lower.
+        culprit = {
+            "replay": f"memory-size={shared.memory_size}",
+            "agent": f"actor-hidden={shared.actor_hidden}, critic-hidden={shared.critic_hidden}",
+            "env": f"num-envs={shared.num_envs}",
+        }[max(estimate, key=estimate.get)]
         lanes_text = f" for {num_lanes} lanes" if num_lanes > 1 else ""
+        parts = ", ".join(f"{name} {size / 2**30:.2f}" for name, size in estimate.items())
         raise ConfigError(
-            f"memory-size={allocation(config).memory_size} needs {needed / 2**30:.1f} GiB of "
-            f"replay{lanes_text}, more than {MEMORY_FRACTION:.0%} of this machine's "
-            f"{total / 2**30:.1f} GiB"
+            f"{culprit}: the run needs {needed / 2**30:.1f} GiB{lanes_text} ({parts} GiB), "
+            f"more than {limit / 2**30:.1f} GiB ({MEMORY_FRACTION:.0%} of {where})"
         )
+    return estimate
 
 
 def prepare(argv=None) -> Plan:
@@ -55,17 +80,17 @@ def prepare(argv=None) -> Plan:
     config, resume_dir, overrides = parse_args(argv)
     if resume_dir is None:
         lanes = validate_sweep(validate(config))
-        check_memory(config, len(lanes))
+        memory = check_memory(config, len(lanes))
         out = config.out or rundir.default_out(config)
         rundir.check_out(out, config.force)
-        return Plan(config, out, resume=False, lanes=tuple(lanes))
+        return Plan(config, out, resume=False, lanes=tuple(lanes), memory=memory)
     config = rundir.load_config(resume_dir)
     config = validate(dataclasses.replace(config, **overrides, out=resume_dir))
     lanes = validate_sweep(config)
-    check_memory(config, len(lanes))
+    memory = check_memory(config, len(lanes))
     if checkpoint.latest_step(os.path.join(resume_dir, rundir.CHECKPOINT_DIR)) is None:
         raise ConfigError(f"resume={resume_dir!r} has no finished checkpoint to resume from")
-    return Plan(config, resume_dir, resume=True, lanes=tuple(lanes))
+    return Plan(config, resume_dir, resume=True, lanes=tuple(lanes), memory=memory)
 
 
 class NonFiniteError(RuntimeError):
@@ -132,13 +157,23 @@ def restore_or_explain(manager, template, out: str):
         ) from None
 
 
+def record_video(policy, agent_state, eval_keys, out: str, env_step: int) -> str:
+    """A greedy episode of lane 0 as videos/step_<env_step>.mp4; returns its path."""
+    from jaxrl_hb import rundir
+    from jaxrl_hb.video import write_mp4
+
+    video = policy.record(agent_state, 0, eval_keys[0])
+    path = os.path.join(out, rundir.VIDEOS_DIR, f"step_{env_step}.mp4")
+    return write_mp4(video.frames, path, video.fps)
+
+
 def train_run(plan: Plan) -> int:
     import jax
-    import jax.numpy as jnp
     import numpy as np
 
     from jaxrl_hb import checkpoint, rundir
-    from jaxrl_hb.compose import build_runtime, replay_nbytes, stack_lanes
+    from jaxrl_hb.aggregate import aggregate_run
+    from jaxrl_hb.compose import build_runtime, lane_keys, stack_lanes
     from jaxrl_hb.config import lane_values
     from jaxrl_hb.logging import MetricsWriter, Progress, chunk_record, lane_mean, read_jsonl
     from jaxrl_hb.plots import plot_run
@@ -152,10 +187,8 @@ def train_run(plan: Plan) -> int:
     runtime = build_runtime(shared, list(lanes))
     # Every lane is one slice of a vmap; a single run is a sweep of one lane.
     hparams = stack_lanes(list(lanes))
-    lane_keys = [jax.random.split(jax.random.key(lane.seed)) for lane in lanes]
-    train_keys = jnp.stack([k[0] for k in lane_keys])
-    eval_keys = jnp.stack([k[1] for k in lane_keys])
-    run_chunk, evaluate = runtime.run_chunk, runtime.evaluate
+    train_keys, eval_keys = lane_keys(list(lanes))
+    run_chunk, evaluate = runtime.run_chunk, runtime.policy.evaluate
     state = runtime.init(train_keys, hparams)
     first_chunk, elapsed_before = 0, 0.0
     if plan.resume:
@@ -170,10 +203,12 @@ def train_run(plan: Plan) -> int:
     else:
         rundir.create(out, config)
         manager = checkpoint.make_manager(os.path.join(out, rundir.CHECKPOINT_DIR))
+    memory = plan.memory
     progress.say(
-        f"run dir {out} | replay {len(lanes) * replay_nbytes(shared) / 2**20:.1f} MiB "
-        f"({len(lanes)} x {shared.memory_size:,} transitions) | {runtime.description} | "
-        f"device {jax.devices()[0].platform}"
+        f"run dir {out} | replay {memory['replay'] / 2**20:.1f} MiB "
+        f"({len(lanes)} x {shared.memory_size:,} transitions), agents "
+        f"{memory['agent'] / 2**20:.1f} MiB, envs {memory['env'] / 2**20:.1f} MiB | "
+        f"{runtime.description} | device {jax.devices()[0].platform}"
     )
     if len(lanes) > 1:
         for index, lane in enumerate(lanes):
@@ -211,6 +246,8 @@ def train_run(plan: Plan) -> int:
             returns, _ = evaluate(state.agent, chunk_keys)
             for record, lane_returns in zip(records, np.asarray(returns), strict=True):
                 record["eval_return"] = float(np.mean(lane_returns))
+        if config.video_every and (chunk_index + 1) % config.video_every == 0:
+            record_video(runtime.policy, state.agent, eval_keys, out, records[0]["env_step"])
         wall_time = round(time.perf_counter() - start, 3)
         for index, record in enumerate(records):
             if len(lanes) > 1:
@@ -236,6 +273,9 @@ def train_run(plan: Plan) -> int:
     train_seconds = time.perf_counter() - start
 
     plot_run(read_jsonl(writer.path), os.path.join(out, rundir.PLOTS_DIR), label)
+    if config.video_every:
+        path = record_video(runtime.policy, state.agent, eval_keys, out, int(state.env_steps[0]))
+        progress.say(f"video of lane 0 -> {path}")
     progress.say(f"evaluating {config.eval_episodes} greedy episodes per lane...")
     returns, lengths = evaluate(state.agent, eval_keys)
     returns, lengths = np.asarray(returns), np.asarray(lengths)  # [lanes, episodes]
@@ -261,6 +301,11 @@ def train_run(plan: Plan) -> int:
     }
     runtime.close()
     rundir.write_json(os.path.join(out, rundir.EVAL_FILE), result)
+    if len(lanes) > 1:
+        # Sweeps and multi-seed runs: per-value means with bootstrap intervals.
+        summary = aggregate_run(out)
+        for line in summary["table"].splitlines():
+            progress.say(line)
     progress.say(
         f"done in {train_seconds:.0f}s: greedy return {result['return_mean']:.1f} "
         f"+- {result['return_std']:.1f} over {config.eval_episodes} episodes"

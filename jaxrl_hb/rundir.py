@@ -12,6 +12,7 @@ EVAL_FILE = "eval.json"
 CHECKPOINT_DIR = "checkpoints"
 PLOTS_DIR = "plots"
 TENSORBOARD_DIR = "tensorboard"
+VIDEOS_DIR = "videos"
 
 
 def default_out(config: RunConfig) -> str:
@@ -56,18 +57,21 @@ def write_json(path: str, data: dict) -> None:
     os.replace(tmp, path)  # atomic: a reader never sees half a file
 
 
-def load_config(path: str) -> RunConfig:
-    """The config of an existing run directory, or a one-line ConfigError saying why not."""
+def load_config(path: str, flag: str = "resume") -> RunConfig:
+    """The config of an existing run directory, or a one-line ConfigError saying why not.
+
+    flag: the argument that named the directory, for the message.
+    """
     config_path = os.path.join(path, CONFIG_FILE)
     if not os.path.isdir(path):
-        raise ConfigError(f"resume={path!r} is not a directory")
+        raise ConfigError(f"{flag}={path!r} is not a directory")
     if not os.path.isfile(config_path):
-        raise ConfigError(f"resume={path!r} is not a run directory (no {CONFIG_FILE})")
+        raise ConfigError(f"{flag}={path!r} is not a run directory (no {CONFIG_FILE})")
     try:
         with open(config_path) as f:
             return from_json_dict(json.load(f))
     except (json.JSONDecodeError, TypeError) as err:
-        raise ConfigError(f"resume={path!r}: {CONFIG_FILE} is corrupt ({err})") from None
+        raise ConfigError(f"{flag}={path!r}: {CONFIG_FILE} is corrupt ({err})") from None
 
 
 def save_config(path: str, config: RunConfig) -> None:

@@ -7,8 +7,10 @@ import sys
 
 import pytest
 
+from jaxrl_hb import evaluate
 from jaxrl_hb.cli import build_parser
 from jaxrl_hb.run import main
+from jaxrl_hb.video import read_mp4
 
 from helpers import tensorboard_scalars
 
@@ -38,8 +40,10 @@ TINY = [
 ]
 
 
-def test_cli_trains_and_fills_the_run_directory(tmp_path):
-    out = tmp_path / "run"
+@pytest.fixture(scope="module")
+def finished_run(tmp_path_factory):
+    """One tiny DDPG run (with training videos) that several tests read: (out, cmd, proc)."""
+    out = tmp_path_factory.mktemp("cli") / "run"
     cmd = [
         sys.executable,
         "-m",
@@ -54,9 +58,16 @@ def test_cli_trains_and_fills_the_run_directory(tmp_path):
         "0.95",
         "--out",
         str(out),
+        "--video-every",
+        "3",
         *TINY,
     ]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    return out, cmd, proc
+
+
+def test_cli_trains_and_fills_the_run_directory(finished_run):
+    out, cmd, proc = finished_run
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "compiling" in proc.stderr
     assert "steps/s" in proc.stderr and "ETA" in proc.stderr
@@ -83,6 +94,11 @@ def test_cli_trains_and_fills_the_run_directory(tmp_path):
     assert result["episodes"] == 2 and len(result["returns"]) == 2
     assert result["return_mean"] == pytest.approx(sum(result["returns"]) / 2, rel=1e-5)
     assert all(1 <= n <= 1000 for n in result["lengths"])
+
+    # A greedy episode filmed at chunk 3 (env step 60) and at the end.
+    assert sorted(os.listdir(out / "videos")) == ["step_100.mp4", "step_60.mp4"]
+    frames = read_mp4(str(out / "videos" / "step_100.mp4"))
+    assert frames.shape[1:] == (240, 320, 3) and len(frames) >= 1
 
     # the finished run is never overwritten without --force
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
@@ -115,7 +131,8 @@ BAD_INPUTS = [
     (["--total-steps", "abc"], "invalid int value: 'abc'"),
     (["--critic-hidden", "a,b"], "not comma-separated integers"),
     (["--no-such-flag"], "unrecognized arguments: --no-such-flag"),
-    (["--memory-size", "1000000000"], "memory-size=1000000000 needs 97.8 GiB of replay"),
+    (["--memory-size", "1000000000"], "memory-size=1000000000: the run needs 97.8 GiB"),
+    (["--video-every", "-1"], "video-every=-1 is invalid"),
 ]
 
 
@@ -177,3 +194,63 @@ def test_non_finite_loss_stops_the_run_and_keeps_good_checkpoints(tmp_path, caps
     records = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     assert all(r["updates"] == 0 for r in records)  # the bad chunk is not logged
     assert not (out / "eval.json").exists()
+
+
+def test_evaluate_repeats_the_final_eval_and_films_an_episode(finished_run, capsys):
+    out, _, proc = finished_run
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    before = sorted(os.listdir(out))
+    assert evaluate.main([str(out)]) == 0
+    result = json.loads((out / "evaluations" / "step_100" / "eval.json").read_text())
+    final = json.loads((out / "eval.json").read_text())  # written by the training run
+    assert result["checkpoint_step"] == 100
+    assert result["lanes"][0]["returns"] == final["returns"]  # same keys, same episodes
+    assert result["lanes"][0]["lengths"] == final["lengths"]
+    video = result["video"]
+    frames = read_mp4(video["path"])
+    assert len(frames) == video["frames"] == -(-video["length"] // 4)  # every 4th step
+    assert 1 <= video["length"] <= 1000
+    assert sorted(os.listdir(out)) == sorted(set(before) | {"evaluations"})  # nothing else
+    assert "greedy return" in capsys.readouterr().out
+
+
+def _corrupt_copy(out, tmp_path):
+    import shutil
+
+    copy = tmp_path / "corrupt"
+    shutil.copytree(out, copy)
+    for root, _, files in os.walk(copy / "checkpoints" / "100"):
+        for name in files:
+            if name not in ("_CHECKPOINT_METADATA", "commit_success.txt"):
+                (copy / root / name).write_bytes(b"garbage")
+    return copy
+
+
+@pytest.mark.parametrize(
+    "case, message",
+    [
+        ("missing", "is not a directory"),
+        ("no-checkpoint", "has no finished checkpoint"),
+        ("step", "step=7 has no checkpoint"),
+        ("lane", "video-lane=3 is not a lane"),
+        ("episodes", "episodes=0 must be >= 1"),
+        ("corrupt", "checkpoint 100 cannot be read"),
+    ],
+)
+def test_evaluate_bad_input_is_one_line(case, message, finished_run, tmp_path, capsys):
+    out, _, _ = finished_run
+    argv = {
+        "missing": [str(tmp_path / "nope")],
+        "step": [str(out), "--step", "7"],
+        "lane": [str(out), "--video-lane", "3"],
+        "episodes": [str(out), "--episodes", "0"],
+    }.get(case)
+    if case == "no-checkpoint":
+        (tmp_path / "fresh").mkdir()
+        (tmp_path / "fresh" / "config.json").write_text((out / "config.json").read_text())
+        argv = [str(tmp_path / "fresh")]
+    if case == "corrupt":
+        argv = [str(_corrupt_copy(out, tmp_path)), "--no-video"]
+    assert evaluate.main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("error: ") and message in err, err

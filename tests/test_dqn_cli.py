@@ -7,7 +7,9 @@ import sys
 
 import pytest
 
+from jaxrl_hb import evaluate
 from jaxrl_hb.run import main
+from jaxrl_hb.video import read_mp4
 
 DQN_TINY = [
     "--algo",
@@ -50,7 +52,7 @@ def _records(run_dir):
 
 def test_dqn_breakout_run_directory_and_resume(tmp_path):
     out = tmp_path / "run"
-    proc = _run("--out", str(out), "--seed", "5")
+    proc = _run("--out", str(out), "--seed", "5", "--video-every", "6")
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "replay 2.7 MiB (1 x 400 transitions)" in proc.stderr  # memory printed at start
     assert "ALE envs per lane" in proc.stderr and "steps/s" in proc.stderr
@@ -70,6 +72,18 @@ def test_dqn_breakout_run_directory_and_resume(tmp_path):
     result = json.loads((out / "eval.json").read_text())
     assert len(result["returns"]) == 2 and all(1 <= n <= 150 for n in result["lengths"])
     assert all(r >= 0 and r == int(r) for r in result["returns"])  # unclipped brick points
+
+    # Videos from ALE's RGB twin: during training (chunk 6, env step 48) and at the end.
+    assert sorted(os.listdir(out / "videos")) == ["step_48.mp4", "step_96.mp4"]
+    # `jaxrl_hb.evaluate` replays the final eval exactly and films one game.
+    assert evaluate.main([str(out)]) == 0
+    again = json.loads((out / "evaluations" / "step_96" / "eval.json").read_text())
+    assert again["lanes"][0]["returns"] == result["returns"]
+    assert again["lanes"][0]["lengths"] == result["lengths"]
+    video = again["video"]
+    frames = read_mp4(video["path"])
+    assert frames.shape == (video["length"] + 1, 210, 160, 3)  # first frame + one per step
+    assert 1 <= video["length"] <= 150
 
     # Resume: params, replay, keys and counters come back; ALE restarts its games.
     resumed = subprocess.run(
@@ -94,7 +108,10 @@ DQN_BAD_INPUTS = [
     (["--algo", "dqn", "--learning-starts", "40"], "learning-starts=40 is invalid"),
     (["--algo", "dqn", "--gamma", "0.99,1.5"], "gamma=1.5"),
     (["--algo", "dqn", "--tau", "0.1,0.2"], "tau cannot be swept with --algo dqn"),
-    (["--algo", "dqn", "--memory-size", "10000000"], "memory-size=10000000 needs 65.8 GiB"),
+    (
+        ["--algo", "dqn", "--memory-size", "10000000"],
+        "memory-size=10000000: the run needs 65.8 GiB",
+    ),
     (["--algo", "dqn", "--preset", "nature"], "preset='nature'"),
 ]
 

@@ -53,6 +53,27 @@ def test_every_lane_logs_every_chunk_with_its_values(sweep_and_single):
     assert len(result["lanes"]) == 8 and all(len(lane["returns"]) == 2 for lane in result["lanes"])
 
 
+def test_the_sweep_ends_with_a_summary_per_grid_point(sweep_and_single):
+    import csv
+
+    sweep, _ = sweep_and_single
+    rows = list(csv.DictReader(open(sweep / "summary.csv")))
+    assert [(float(r["gamma"]), int(r["memory_size"])) for r in rows] == [
+        (0.99, 500),
+        (0.99, 1000),
+        (0.9, 500),
+        (0.9, 1000),
+    ]
+    lanes = json.loads((sweep / "eval.json").read_text())["lanes"]
+    for index, row in enumerate(rows):  # lanes 2i and 2i+1 are its seeds 0 and 1
+        finals = [lanes[2 * index]["return_mean"], lanes[2 * index + 1]["return_mean"]]
+        assert int(row["n_seeds"]) == 2
+        assert float(row["final_return_mean"]) == pytest.approx(np.mean(finals), rel=1e-5)
+        assert float(row["ci_low"]) <= float(row["final_return_mean"]) <= float(row["ci_high"])
+    for png in ("aggregate_return.png", "aggregate_loss.png"):
+        assert (sweep / "plots" / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
 def test_a_lane_equals_the_single_run_with_its_key_and_hparams(sweep_and_single):
     sweep, single = sweep_and_single
     lane5 = [r for r in _records(sweep) if r["lane"] == 5]  # gamma 0.9, memory 500, seed 1

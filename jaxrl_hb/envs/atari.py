@@ -71,25 +71,40 @@ class _GameBook:
         return terminated, over, game_score, game_length
 
 
+# Measured on this machine (RSS growth while creating 1, 16 and 64 envs): ALE's first env
+# costs ~22 MiB (ROM, emulator tables), each further env ~1.3-1.6 MiB.
+ALE_BASE_BYTES = 22 * 2**20
+ALE_BYTES_PER_ENV = int(1.6 * 2**20)
+
+
+def breakout_vector_env(num_envs: int, num_threads: int, max_frames: int, **image_options):
+    """ALE's C++ vector env with the settings every Breakout env here shares.
+
+    image_options override the 84x84 greyscale 4-stack (the RGB video twin uses them).
+    """
+    from ale_py.vector_env import AtariVectorEnv
+
+    return AtariVectorEnv(
+        game="breakout",
+        num_envs=num_envs,
+        num_threads=num_threads,
+        max_num_frames_per_episode=max_frames,
+        reward_clipping=False,  # the game score is logged; the loop clips for learning
+        episodic_life=False,  # life loss is turned into `terminated` by the host instead
+        autoreset_mode="NextStep",
+        repeat_action_probability=0.0,
+        **image_options,
+    )
+
+
 class BreakoutHost:
     """`num_envs` Breakout games in ALE's C++ threads."""
 
     num_actions = BREAKOUT_ACTIONS
 
     def __init__(self, num_envs: int, num_threads: int = 0, max_frames: int = 108_000):
-        from ale_py.vector_env import AtariVectorEnv
-
         self.num_envs = num_envs
-        self._env = AtariVectorEnv(
-            game="breakout",
-            num_envs=num_envs,
-            num_threads=num_threads,
-            max_num_frames_per_episode=max_frames,
-            reward_clipping=False,  # the game score is logged; the loop clips for learning
-            episodic_life=False,  # life loss is turned into `terminated` here instead
-            autoreset_mode="NextStep",
-            repeat_action_probability=0.0,
-        )
+        self._env = breakout_vector_env(num_envs, num_threads, max_frames)
         self._book = _GameBook(num_envs)
         self._pending_reset = np.zeros(num_envs, bool)
 
@@ -118,6 +133,45 @@ class BreakoutHost:
             game_score=score,
             game_length=length,
         )
+
+    def close(self) -> None:
+        self._env.close()
+
+
+class BreakoutRGBTwin:
+    """Full-size RGB frames of the games a `BreakoutHost` plays, for videos.
+
+    A second ALE env with the same seeds and settings, stepped with the same actions,
+    plays the identical game (the no-op starts and the emulator are deterministic given
+    the seed); it only renders differently: 210x160 RGB, the last frame of each skip.
+    """
+
+    def __init__(self, num_envs: int, max_frames: int = 108_000):
+        self._env = breakout_vector_env(
+            num_envs,
+            0,
+            max_frames,
+            grayscale=False,
+            img_height=210,
+            img_width=160,
+            stack_num=1,
+            maxpool=False,
+        )
+
+    def reset(self, seeds: np.ndarray) -> np.ndarray:
+        """uint8 [envs, 210, 160, 3]: the first frame of each game."""
+        obs, _ = self._env.reset(seed=np.asarray(seeds, np.int64))
+        return obs[:, -1]
+
+    def step(self, actions: np.ndarray) -> np.ndarray:
+        """uint8 [envs, 210, 160, 3] after the agent step `actions`.
+
+        The step's reward and lives stay in `.reward` and `.lives` ([envs]), so tests can
+        check the twin plays the same game as the host it follows.
+        """
+        obs, self.reward, _, _, info = self._env.step(np.asarray(actions, np.int32))
+        self.lives = info["lives"]
+        return obs[:, -1]
 
     def close(self) -> None:
         self._env.close()

@@ -17,6 +17,7 @@ from jaxrl_hb.agents.ddpg import make_ddpg
 from jaxrl_hb.buffers import ReplayBuffer, buffer_nbytes, make_uniform_buffer
 from jaxrl_hb.config import RunConfig, to_hparams
 from jaxrl_hb.envs.hopper import HopperMJX
+from jaxrl_hb.sharding import describe, lane_sharding
 from jaxrl_hb.train import Trainer, make_evaluate, make_train
 from jaxrl_hb.types import Transition
 
@@ -157,9 +158,14 @@ def build_policy(config: RunConfig, lanes: list[RunConfig]) -> Policy:
         return build_dqn_policy(config, lanes)
     agent = build_policy_agent(config)
     eval_env = HopperMJX(num_envs=config.eval_episodes, physics=config.physics)
+    return hopper_policy(agent, make_evaluate(eval_env, agent), config, lane_sharding(len(lanes)))
+
+
+def hopper_policy(agent: Agent, evaluate: Callable, config: RunConfig, sharding) -> Policy:
+    """The laned Policy around one-lane `evaluate(agent_state, key)`, lanes per `sharding`."""
     return Policy(
         agent=agent,
-        evaluate=jax.jit(jax.vmap(make_evaluate(eval_env, agent))),
+        evaluate=jax.jit(jax.vmap(evaluate), in_shardings=sharding, out_shardings=sharding),
         record=make_hopper_recorder(agent, config),
     )
 
@@ -189,19 +195,21 @@ def build_runtime(config: RunConfig, lanes: list[RunConfig]) -> Runtime:
 
         return build_dqn_runtime(config, lanes)
     parts = build(config)
-    policy = Policy(
-        agent=parts.agent,
-        evaluate=jax.jit(jax.vmap(parts.evaluate)),
-        record=make_hopper_recorder(parts.agent, config),
-    )
+    # Every state leaf, hparam and key has a leading [lanes] axis: one sharding fits all.
+    sharding = lane_sharding(len(lanes))
     return Runtime(
-        init=jax.jit(jax.vmap(parts.trainer.init)),
-        run_chunk=jax.jit(jax.vmap(parts.trainer.run_chunk), donate_argnums=0),
-        policy=policy,
+        init=jax.jit(jax.vmap(parts.trainer.init), in_shardings=sharding, out_shardings=sharding),
+        run_chunk=jax.jit(
+            jax.vmap(parts.trainer.run_chunk),
+            donate_argnums=0,
+            in_shardings=sharding,
+            out_shardings=sharding,
+        ),
+        policy=hopper_policy(parts.agent, parts.evaluate, config, sharding),
         reattach=lambda state: state,
         close=lambda: None,
         description=f"{config.num_envs} MJX envs per lane, "
-        f"{config.updates_per_step} updates per vector step",
+        f"{config.updates_per_step} updates per vector step, {describe(sharding)}",
     )
 
 

@@ -1,6 +1,9 @@
 """Sweeps from the CLI: grids of seeds x hyperparameters as lanes of one vmapped program."""
 
 import json
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -80,16 +83,36 @@ def test_a_lane_equals_the_single_run_with_its_key_and_hparams(sweep_and_single)
     assert (lane5[0]["gamma"], lane5[0]["memory_size"], lane5[0]["seed"]) == (0.9, 500, 1)
     alone = _records(single)
     keys = ["env_step", "episodes", "episode_return", "updates", "critic_loss", "q_mean"]
-    for a, b in zip(lane5, alone, strict=True):
-        for key in keys:
-            if a[key] is None or b[key] is None:
-                assert a[key] == b[key]
-            else:
-                np.testing.assert_allclose(a[key], b[key], rtol=1e-4, atol=1e-5)
+    _assert_same_metrics(lane5, alone, keys)
     lane_eval = json.loads((sweep / "eval.json").read_text())["lanes"][5]["returns"]
     np.testing.assert_allclose(
         lane_eval, json.loads((single / "eval.json").read_text())["returns"], rtol=1e-3
     )
+
+
+def _assert_same_metrics(a_records, b_records, keys, rtol=1e-4, atol=1e-5):
+    for a, b in zip(a_records, b_records, strict=True):
+        for key in keys:
+            if a[key] is None or b[key] is None:
+                assert a[key] == b[key]
+            else:
+                np.testing.assert_allclose(a[key], b[key], rtol=rtol, atol=atol)
+
+
+def test_a_sweep_sharded_over_two_devices_equals_the_one_device_run(sweep_and_single, tmp_path):
+    sweep, _ = sweep_and_single
+    out = tmp_path / "two-devices"
+    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
+    cmd = [sys.executable, "-m", "jaxrl_hb.run", *TINY, *SWEEP, "--out", str(out)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "lanes on 2 cpu devices" in proc.stderr  # 4 lanes per device
+    keys = ["env_step", "lane", "episode_return", "updates", "critic_loss", "q_mean"]
+    _assert_same_metrics(_records(sweep), _records(out), keys)
+    one = json.loads((sweep / "eval.json").read_text())["lanes"]
+    two = json.loads((out / "eval.json").read_text())["lanes"]
+    for a, b in zip(one, two, strict=True):
+        np.testing.assert_allclose(a["returns"], b["returns"], rtol=1e-3)
 
 
 def test_lanes_with_other_seeds_differ(sweep_and_single):
@@ -119,3 +142,10 @@ def test_bad_sweeps_are_one_line_errors(argv, message, tmp_path, capsys):
         code = exit_.code
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1 and message in err, err
+
+
+def test_lanes_use_the_most_devices_that_split_them_evenly():
+    from jaxrl_hb.sharding import lane_device_count
+
+    assert [lane_device_count(n, 4) for n in (1, 2, 3, 4, 6, 8, 24)] == [1, 2, 3, 4, 3, 4, 4]
+    assert lane_device_count(5, 2) == 1

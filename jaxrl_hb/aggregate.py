@@ -34,7 +34,7 @@ LOSS_PLOT = "aggregate_loss.png"
 # Greedy evaluations measure the policy itself, so they are preferred over training
 # episodes (which include exploration) wherever a run logged them.
 RETURN_KEYS = ("eval_return", "episode_return")
-LOSS_KEYS = ("loss", "critic_loss", "actor_loss", "q_mean", "epsilon")
+LOSS_KEYS = ("loss", "critic_loss", "actor_loss", "q_mean", "epsilon", "episode_length")
 N_RESAMPLES = 2000
 CONFIDENCE = 0.95
 # Curves with more distinct env steps than this are averaged in bins (see align_curves):

@@ -1,0 +1,12 @@
+"""DDPG on Hopper, replay memory size (the paper's Figs. 13-14).
+
+python experiments/ddpg_memory/run.py --budget smoke|cpu|paper
+"""
+
+import os
+import sys
+
+from jaxrl_hb.experiment import main
+
+if __name__ == "__main__":
+    sys.exit(main(os.path.dirname(os.path.abspath(__file__))))

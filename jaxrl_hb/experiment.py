@@ -1,0 +1,105 @@
+"""The paper's experiments as data: one `experiments/<name>/experiment.json` each.
+
+An experiment is a sweep (`python -m jaxrl_hb.run` with comma-list flags and `--seeds`)
+at one of three budgets, followed by the sweep's aggregate figures and summary
+(`aggregate.py`), copied next to the experiment as `figures/<budget>_*.png|csv`.
+
+experiment.json holds:
+  title, paper_figures   what it reproduces (e.g. "Figs. 4-5")
+  algo, preset           the baseline it varies
+  sweep                  {"gamma": [0.99, 0.9, 0.8]}: flag name -> values
+  budgets                {"smoke" | "cpu" | "paper": {"seeds": n, "flags": {flag: value}}},
+                         optionally with its own "sweep" (memory sizes scaled to the budget)
+                         and "preset" (the cpu budget starts from our tuned default)
+
+    python experiments/dqn_gamma/run.py --budget smoke      # a few minutes on CPU
+"""
+
+import argparse
+import json
+import os
+import shutil
+import sys
+
+from jaxrl_hb.config import ConfigError
+
+BUDGETS = ("smoke", "cpu", "paper")
+SPEC_FILE = "experiment.json"
+FIGURES = {"aggregate_return.png": "return.png", "aggregate_loss.png": "curves.png"}
+
+
+def load_spec(folder: str) -> dict:
+    """The experiment.json of `folder`, checked for the fields the runner needs."""
+    path = os.path.join(folder, SPEC_FILE)
+    if not os.path.isfile(path):
+        raise ConfigError(f"experiment={folder!r} has no {SPEC_FILE}")
+    with open(path) as f:
+        spec = json.load(f)
+    missing = {"title", "algo", "preset", "sweep", "budgets"} - set(spec)
+    if missing:
+        raise ConfigError(f"{path}: missing fields {sorted(missing)}")
+    if set(spec["budgets"]) != set(BUDGETS):
+        raise ConfigError(f"{path}: budgets must be exactly {list(BUDGETS)}")
+    return spec
+
+
+def run_argv(spec: dict, budget: str, out: str) -> list[str]:
+    """The `jaxrl_hb.run` command line of the experiment at `budget`."""
+    plan = spec["budgets"][budget]
+    preset = plan.get("preset", spec["preset"])  # a budget may use another baseline
+    argv = ["--algo", spec["algo"], "--preset", preset, "--seeds", str(plan["seeds"])]
+    sweep = plan.get("sweep", spec["sweep"])  # a budget may rescale it
+    for name, values in sweep.items():
+        argv += [f"--{name.replace('_', '-')}", ",".join(str(v) for v in values)]
+    for name, value in plan.get("flags", {}).items():
+        if name not in sweep:  # the swept values win over the budget's fixed one
+            argv += [f"--{name.replace('_', '-')}", str(value)]
+    return argv + ["--out", out]
+
+
+def run_experiment(folder: str, budget: str, out: str, figures_dir: str, force=False) -> int:
+    """Train the experiment's sweep into `out`; copy its figures and summary to figures_dir.
+
+    Returns the training CLI's exit status (0: done; the figures are then in place).
+    """
+    from jaxrl_hb import run
+
+    spec = load_spec(folder)
+    if budget not in BUDGETS:
+        raise ConfigError(f"budget={budget!r} is invalid: must be one of {list(BUDGETS)}")
+    argv = run_argv(spec, budget, out) + (["--force"] if force else [])
+    print(f"{spec['title']} ({budget}): python -m jaxrl_hb.run {' '.join(argv)}", flush=True)
+    code = run.main(argv)
+    if code != 0:
+        return code
+    os.makedirs(figures_dir, exist_ok=True)
+    for source, name in FIGURES.items():
+        shutil.copy(
+            os.path.join(out, "plots", source), os.path.join(figures_dir, f"{budget}_{name}")
+        )
+    shutil.copy(
+        os.path.join(out, "summary.csv"), os.path.join(figures_dir, f"{budget}_summary.csv")
+    )
+    return 0
+
+
+def main(folder: str, argv=None) -> int:
+    """The CLI every experiments/<name>/run.py calls with its own folder."""
+    name = os.path.basename(os.path.abspath(folder))
+    parser = argparse.ArgumentParser(
+        prog=f"python experiments/{name}/run.py", description=load_spec(folder)["title"]
+    )
+    parser.add_argument("--budget", choices=BUDGETS, default="smoke")
+    parser.add_argument("--out", help="run directory (default: runs/experiments/<name>-<budget>)")
+    parser.add_argument(
+        "--figures-dir", help="where figures go (default: the experiment's figures/)"
+    )
+    parser.add_argument("--force", action="store_true", help="overwrite an existing run directory")
+    args = parser.parse_args(argv)
+    out = args.out or os.path.join("runs", "experiments", f"{name}-{args.budget}")
+    figures = args.figures_dir or os.path.join(folder, "figures")
+    try:
+        return run_experiment(folder, args.budget, out, figures, force=args.force)
+    except ConfigError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2

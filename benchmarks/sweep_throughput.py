@@ -11,7 +11,7 @@ every lane does the same work, and N runs in a row would take hours here. Median
 `--repeats` runs; results stream to benchmarks/results/sweep_throughput.json.
 
     python benchmarks/sweep_throughput.py                       # Hopper 24 lanes, Breakout 3
-    python benchmarks/sweep_throughput.py --only hopper --repeats 3
+    python benchmarks/sweep_throughput.py --only hopper_batch32 breakout --repeats 1
 """
 
 import argparse
@@ -74,12 +74,17 @@ def median_of(runs: list[dict], key: str) -> float:
     return statistics.median(r[key] for r in runs)
 
 
-def compare(name: str, base: list[str], sweep: list[str], lanes: int, repeats: int) -> dict:
-    """The sweep in one process against one single run x lanes, medians of `repeats`."""
+def compare(name, base, sweep, lanes: int, repeats: int, save=lambda partial: None) -> dict:
+    """The sweep in one process against one single run x lanes, medians of `repeats`.
+
+    save(partial) is called after every measurement, so a stopped benchmark keeps them.
+    """
     sweep_runs, single_runs = [], []
     for _ in range(repeats):  # interleaved, so machine noise hits both sides alike
         sweep_runs.append(measure(base + sweep))
+        save({"lanes": lanes, "sweep_runs": sweep_runs, "single_runs": single_runs})
         single_runs.append(measure(base))
+        save({"lanes": lanes, "sweep_runs": sweep_runs, "single_runs": single_runs})
         print(f"  {name}: sweep {sweep_runs[-1]} | single {single_runs[-1]}", flush=True)
     result = {
         "lanes": lanes,
@@ -107,7 +112,9 @@ def compare(name: str, base: list[str], sweep: list[str], lanes: int, repeats: i
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--only", choices=["hopper", "breakout"])
+    parser.add_argument(
+        "--only", nargs="+", choices=["hopper_batch256", "hopper_batch32", "breakout"]
+    )
     parser.add_argument("--repeats", type=int, default=2)
     args = parser.parse_args()
     results = {"command": " ".join(sys.argv), "hardware": hardware(), "cases": {}}
@@ -116,11 +123,19 @@ def main() -> None:
         "hopper_batch32": (HOPPER + ["--batch-size", "32"], HOPPER_SWEEP, 24),
         "breakout": (BREAKOUT, BREAKOUT_SWEEP, 3),
     }
+    path = os.path.join("benchmarks", "results", "sweep_throughput.json")
+    if os.path.exists(path):  # cases measured by earlier invocations are kept
+        results["cases"] = json.load(open(path)).get("cases", {})
+
+    def save(name, data):
+        results["cases"][name] = data
+        write_result("sweep_throughput", results)
+
     for name, (base, sweep, lanes) in cases.items():
-        if args.only and not name.startswith(args.only):
+        if args.only and name not in args.only:
             continue
-        results["cases"][name] = compare(name, base, sweep, lanes, args.repeats)
-        write_result("sweep_throughput", results)  # after every case: partial results survive
+        partial = lambda data, name=name: save(name, {**data, "partial": True})  # noqa: E731
+        save(name, compare(name, base, sweep, lanes, args.repeats, partial))
 
 
 if __name__ == "__main__":

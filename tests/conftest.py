@@ -16,3 +16,20 @@ os.environ.setdefault(
 )
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
+
+
+import pytest  # noqa: E402  (after the environment above is set)
+
+
+@pytest.fixture(scope="session")
+def sweep_and_single(tmp_path_factory):
+    """An 8-lane DDPG sweep and the single run equal to its lane 5 (several files use them)."""
+    from jaxrl_hb.run import main
+
+    from helpers import SWEEP, TINY
+
+    root = tmp_path_factory.mktemp("sweep")
+    assert main([*TINY, *SWEEP, "--out", str(root / "sweep")]) == 0
+    single = ["--gamma", "0.9", "--memory-size", "500", "--seed", "1"]
+    assert main([*TINY, *single, "--out", str(root / "single")]) == 0
+    return root / "sweep", root / "single"

@@ -10,6 +10,34 @@ from jaxrl_hb.train import make_train
 
 INT_FIELDS = ("learning_starts", "memory_size", "policy_delay")
 
+# A DDPG CLI run that compiles and trains in well under a minute: 5 chunks of 20 steps.
+TINY = [
+    "--physics",
+    "euler-4iter",
+    "--num-envs",
+    "2",
+    "--steps-per-chunk",
+    "10",
+    "--total-steps",
+    "100",
+    "--learning-starts",
+    "40",
+    "--batch-size",
+    "32",
+    "--memory-size",
+    "1000",
+    "--eval-episodes",
+    "2",
+    "--checkpoint-every",
+    "2",
+    "--actor-hidden",
+    "32",
+    "--critic-hidden",
+    "32",
+]
+# The sweep several tests share (8 lanes): 2 gammas x 2 memory sizes x 2 seeds.
+SWEEP = ["--gamma", "0.99,0.9", "--memory-size", "500,1000", "--seeds", "2"]
+
 
 def probe_hparams(**overrides) -> DDPGHParams:
     values = dict(

@@ -12,32 +12,7 @@ from jaxrl_hb.cli import build_parser
 from jaxrl_hb.run import main
 from jaxrl_hb.video import read_mp4
 
-from helpers import tensorboard_scalars
-
-TINY = [
-    "--physics",
-    "euler-4iter",
-    "--num-envs",
-    "2",
-    "--steps-per-chunk",
-    "10",
-    "--total-steps",
-    "100",
-    "--learning-starts",
-    "40",
-    "--batch-size",
-    "32",
-    "--memory-size",
-    "1000",
-    "--eval-episodes",
-    "2",
-    "--checkpoint-every",
-    "2",
-    "--actor-hidden",
-    "32",
-    "--critic-hidden",
-    "32",
-]
+from helpers import TINY, tensorboard_scalars
 
 
 @pytest.fixture(scope="module")

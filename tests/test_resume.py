@@ -8,9 +8,10 @@ import sys
 import time
 
 import pytest
-from test_cli import TINY
 
 from jaxrl_hb.run import main
+
+from helpers import TINY
 
 
 def _run(*args, timeout=600):

@@ -7,13 +7,12 @@ import sys
 
 import numpy as np
 import pytest
-from test_cli import TINY
 
 from jaxrl_hb.cli import parse_config
 from jaxrl_hb.config import lanes
 from jaxrl_hb.run import main
 
-SWEEP = ["--gamma", "0.99,0.9", "--memory-size", "500,1000", "--seeds", "2"]
+from helpers import SWEEP, TINY
 
 
 def test_grid_order_and_lane_values():
@@ -29,15 +28,6 @@ def test_grid_order_and_lane_values():
         (0.9, 1000, 10),
         (0.9, 1000, 11),
     ]
-
-
-@pytest.fixture(scope="module")
-def sweep_and_single(tmp_path_factory):
-    root = tmp_path_factory.mktemp("sweep")
-    assert main([*TINY, *SWEEP, "--out", str(root / "sweep")]) == 0
-    single = ["--gamma", "0.9", "--memory-size", "500", "--seed", "1"]
-    assert main([*TINY, *single, "--out", str(root / "single")]) == 0
-    return root / "sweep", root / "single"
 
 
 def _records(path):

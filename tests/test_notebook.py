@@ -1,0 +1,28 @@
+"""notebooks/explore.ipynb runs top to bottom on a finished sweep (nbclient, real kernel)."""
+
+import os
+
+import nbformat
+from nbclient import NotebookClient
+
+NOTEBOOK = os.path.join(os.path.dirname(__file__), "..", "notebooks", "explore.ipynb")
+
+
+def test_explore_notebook_runs_on_a_sweep(sweep_and_single, tmp_path, monkeypatch):
+    sweep, _ = sweep_and_single
+    monkeypatch.setenv("JAXRL_HB_RUN_DIR", str(sweep))
+    notebook = nbformat.read(NOTEBOOK, as_version=4)
+    NotebookClient(
+        notebook,
+        timeout=600,
+        kernel_name="python3",
+        resources={"metadata": {"path": str(tmp_path)}},
+    ).execute()  # raises CellExecutionError on the first failing cell
+    outputs = [o for cell in notebook.cells if cell.cell_type == "code" for o in cell.outputs]
+    text = "".join(o.get("text", "") for o in outputs)
+    assert "ddpg on hopper, preset default: 8 lane(s), 40 records, last env step 100" in text
+    assert "gamma  memory_size  n_seeds" in text  # the sweep's summary table
+    images = [o for o in outputs if "image/png" in o.get("data", {})]
+    assert len(images) == 2 + 2 + 1  # run curves, aggregate figures, rollout frames
+    assert (sweep / "evaluations" / "step_100" / "lane0.mp4").exists()
+    assert (sweep / "evaluations" / "step_100" / "frames.png").exists()

@@ -9,6 +9,7 @@ import os
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import orbax.checkpoint as ocp
 
 
@@ -20,7 +21,9 @@ def _storable_leaf(x):
     if _is_key(x):
         return jax.random.key_data(x)
     if jnp.size(x) == 0:
-        return jnp.zeros((1,), jnp.asarray(x).dtype)
+        # numpy, not a device array: in a multi-host run a device placeholder would be
+        # local to one host, which orbax cannot save; numpy is written by the primary host.
+        return np.zeros((1,), np.dtype(x.dtype))
     return x
 
 

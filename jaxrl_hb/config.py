@@ -103,6 +103,9 @@ class RunConfig:
     video_every: int = _f(
         0, "record a greedy episode of lane 0 to videos/ every N chunks and at the end (0: off)"
     )
+    distributed: bool = _f(
+        False, "join a multi-host run via jax.distributed (same command on every host; README)"
+    )
     # -- sweeps: every lane trains in one vmapped program ----------------------------
     seeds: int = _f(1, "number of seeds per grid point: seed, seed+1, ... (lanes of one vmap)")
     sweep: tuple = _f((), "grid of swept fields, set by giving a sweepable flag a comma list")
@@ -258,6 +261,8 @@ def validate(config: RunConfig) -> RunConfig:
     if config.update_ratio <= 0 or config.updates_per_step < 1:
         bad("update_ratio", f"> 0 with update-ratio * num-envs >= 1 (num-envs={config.num_envs})")
     if config.algo == "dqn":
+        if config.distributed:
+            bad("distributed", "off for --algo dqn (its host callback runs on one device)")
         _validate_dqn(config, bad)
     return config
 

@@ -86,9 +86,12 @@ class TensorBoardWriter:
 class MetricsWriter:
     """metrics.jsonl plus TensorBoard events: one `write(record)` feeds both."""
 
-    def __init__(self, jsonl_path: str, tensorboard_dir: str):
+    def __init__(self, jsonl_path: str, tensorboard_dir: str, enabled: bool = True):
         self.path = jsonl_path
-        self._sinks = [JsonlWriter(jsonl_path), TensorBoardWriter(tensorboard_dir)]
+        # enabled=False: a multi-host run's other processes, which write nothing.
+        self._sinks = (
+            [JsonlWriter(jsonl_path), TensorBoardWriter(tensorboard_dir)] if enabled else []
+        )
 
     def write(self, record: dict) -> None:
         for sink in self._sinks:
@@ -117,7 +120,10 @@ class Progress:
     Rates are over the chunks since the first one, so compilation is not counted.
     """
 
-    def __init__(self, total_steps: int, label: str, stream=None, window: int = 10):
+    def __init__(
+        self, total_steps: int, label: str, stream=None, window: int = 10, quiet: bool = False
+    ):
+        self.quiet = quiet  # other processes of a multi-host run: only process 0 reports
         self.total_steps = total_steps
         self.label = label
         self.stream = stream  # None: whatever sys.stderr is at print time
@@ -127,6 +133,8 @@ class Progress:
         self._updates = 0
 
     def say(self, message: str) -> None:
+        if self.quiet:
+            return
         print(f"[{self.label}] {message}", file=self.stream or sys.stderr, flush=True)
 
     def update(self, record: dict) -> str:

@@ -78,13 +78,16 @@ def prepare(argv=None) -> Plan:
     from jaxrl_hb import checkpoint, rundir
 
     config, resume_dir, overrides = parse_args(argv)
+    if resume_dir is not None:
+        config = rundir.load_config(resume_dir)
+    if config.distributed:
+        start_distributed(config)  # before any JAX use: the memory check counts devices
     if resume_dir is None:
         lanes = validate_sweep(validate(config))
         memory = check_memory(config, len(lanes))
         out = config.out or rundir.default_out(config)
         rundir.check_out(out, config.force)
         return Plan(config, out, resume=False, lanes=tuple(lanes), memory=memory)
-    config = rundir.load_config(resume_dir)
     config = validate(dataclasses.replace(config, **overrides, out=resume_dir))
     lanes = validate_sweep(config)
     memory = check_memory(config, len(lanes))
@@ -157,14 +160,29 @@ def restore_or_explain(manager, template, out: str):
         ) from None
 
 
-def record_video(policy, agent_state, eval_keys, out: str, env_step: int) -> str:
-    """A greedy episode of lane 0 as videos/step_<env_step>.mp4; returns its path."""
+def record_video(policy, host, agent_state, eval_keys, out: str, env_step: int) -> str:
+    """A greedy episode of lane 0 as videos/step_<env_step>.mp4 (by the leader); its path.
+
+    The agent state is fetched first (every process takes part), so the leader films
+    from its own copy while the others go on.
+    """
     from jaxrl_hb import rundir
     from jaxrl_hb.video import write_mp4
 
-    video = policy.record(agent_state, 0, eval_keys[0])
+    agent_state = host.fetch(agent_state)
     path = os.path.join(out, rundir.VIDEOS_DIR, f"step_{env_step}.mp4")
-    return write_mp4(video.frames, path, video.fps)
+    if host.leader:
+        video = policy.record(agent_state, 0, eval_keys[0])
+        write_mp4(video.frames, path, video.fps)
+    return path
+
+
+def start_distributed(config: RunConfig) -> None:
+    """Join the other hosts (`distributed.py`), after the checks that need no JAX."""
+    from jaxrl_hb import distributed
+
+    validate(config)  # e.g. --algo dqn cannot be distributed: say so before connecting
+    distributed.start()
 
 
 def train_run(plan: Plan) -> int:
@@ -175,6 +193,7 @@ def train_run(plan: Plan) -> int:
     from jaxrl_hb.aggregate import aggregate_run
     from jaxrl_hb.compose import build_runtime, lane_keys, stack_lanes
     from jaxrl_hb.config import lane_values
+    from jaxrl_hb.distributed import Host
     from jaxrl_hb.logging import MetricsWriter, Progress, chunk_record, lane_mean, read_jsonl
     from jaxrl_hb.plots import plot_run
 
@@ -183,7 +202,8 @@ def train_run(plan: Plan) -> int:
     label = f"{config.algo} {config.env} " + (
         f"seed {config.seed}" if len(lanes) == 1 else f"{len(lanes)} lanes"
     )
-    progress = Progress(config.total_steps, label)
+    host = Host.current()  # one process: leader, fetch = device_get, no barriers
+    progress = Progress(config.total_steps, label, quiet=not host.leader)
     runtime = build_runtime(shared, list(lanes))
     # Every lane is one slice of a vmap; a single run is a sweep of one lane.
     hparams = stack_lanes(list(lanes))
@@ -195,13 +215,17 @@ def train_run(plan: Plan) -> int:
         # Restore before touching the run directory: a bad checkpoint changes nothing.
         manager = checkpoint.make_manager(os.path.join(out, rundir.CHECKPOINT_DIR))
         state = runtime.reattach(restore_or_explain(manager, state, out))
-        step = int(state.env_steps[0])
-        kept = rundir.truncate_metrics(out, step)
+        step = int(host.fetch(state.env_steps)[0])
         first_chunk = step // config.env_steps_per_chunk
-        elapsed_before = kept[-1]["wall_time"] if kept else 0.0
-        rundir.save_config(out, config)  # may carry an extended --total-steps
+        if host.leader:
+            kept = rundir.truncate_metrics(out, step)
+            elapsed_before = kept[-1]["wall_time"] if kept else 0.0
+            rundir.save_config(out, config)  # may carry an extended --total-steps
     else:
-        rundir.create(out, config)
+        host.barrier("every host checked the run directory")  # before the leader fills it
+        if host.leader:
+            rundir.create(out, config)
+        host.barrier("run directory created")
         manager = checkpoint.make_manager(os.path.join(out, rundir.CHECKPOINT_DIR))
     memory = plan.memory
     progress.say(
@@ -214,17 +238,21 @@ def train_run(plan: Plan) -> int:
         for index, lane in enumerate(lanes):
             progress.say(f"lane {index}: {lane_values(lane, config)}")
     if plan.resume:
-        progress.say(f"resumed from the checkpoint at env step {int(state.env_steps[0]):,}")
+        progress.say(
+            f"resumed from the checkpoint at env step {first_chunk * config.env_steps_per_chunk:,}"
+        )
 
     writer = MetricsWriter(
-        os.path.join(out, rundir.METRICS_FILE), os.path.join(out, rundir.TENSORBOARD_DIR)
+        os.path.join(out, rundir.METRICS_FILE),
+        os.path.join(out, rundir.TENSORBOARD_DIR),
+        enabled=host.leader,
     )
     stop = StopRequest(progress.say)
     progress.say("compiling the training chunk (first chunk includes compilation)...")
     start = time.perf_counter() - elapsed_before
     for chunk_index in range(first_chunk, config.num_chunks):
         state, metrics = run_chunk(state, hparams)
-        metrics = jax.device_get(metrics)
+        metrics = host.fetch(metrics)
         bad = first_non_finite(metrics, state.agent, len(lanes))
         if bad is not None:
             # Nothing of this chunk is saved: the checkpoints on disk are all good ones.
@@ -243,11 +271,11 @@ def train_run(plan: Plan) -> int:
         ]
         if config.eval_every and (chunk_index + 1) % config.eval_every == 0:
             chunk_keys = jax.vmap(jax.random.fold_in, (0, None))(eval_keys, chunk_index)
-            returns, _ = evaluate(state.agent, chunk_keys)
-            for record, lane_returns in zip(records, np.asarray(returns), strict=True):
+            returns, _ = host.fetch(evaluate(state.agent, chunk_keys))
+            for record, lane_returns in zip(records, returns, strict=True):
                 record["eval_return"] = float(np.mean(lane_returns))
         if config.video_every and (chunk_index + 1) % config.video_every == 0:
-            record_video(runtime.policy, state.agent, eval_keys, out, records[0]["env_step"])
+            record_video(runtime.policy, host, state.agent, eval_keys, out, records[0]["env_step"])
         wall_time = round(time.perf_counter() - start, 3)
         for index, record in enumerate(records):
             if len(lanes) > 1:
@@ -256,12 +284,14 @@ def train_run(plan: Plan) -> int:
             writer.write(record)
         progress.update(lane_mean(records))
         last = chunk_index == config.num_chunks - 1
-        if (chunk_index + 1) % config.checkpoint_every == 0 or last or stop.signal_name:
+        stopping = host.agree(stop.signal_name is not None)  # a signal to any host stops all
+        if (chunk_index + 1) % config.checkpoint_every == 0 or last or stopping:
             checkpoint.save(manager, records[0]["env_step"], state)
-        if stop.signal_name and not last:
+        if stopping and not last:
             manager.wait_until_finished()
             writer.close()
-            plot_run(read_jsonl(writer.path), os.path.join(out, rundir.PLOTS_DIR), label)
+            if host.leader:
+                plot_run(read_jsonl(writer.path), os.path.join(out, rundir.PLOTS_DIR), label)
             progress.say(
                 f"stopped at env step {records[0]['env_step']:,}; checkpoint saved. "
                 f"Resume with: python -m jaxrl_hb.run --resume {out}"
@@ -271,14 +301,15 @@ def train_run(plan: Plan) -> int:
     manager.wait_until_finished()
     writer.close()
     train_seconds = time.perf_counter() - start
+    final_step = int(host.fetch(state.env_steps)[0])
 
-    plot_run(read_jsonl(writer.path), os.path.join(out, rundir.PLOTS_DIR), label)
+    if host.leader:
+        plot_run(read_jsonl(writer.path), os.path.join(out, rundir.PLOTS_DIR), label)
     if config.video_every:
-        path = record_video(runtime.policy, state.agent, eval_keys, out, int(state.env_steps[0]))
+        path = record_video(runtime.policy, host, state.agent, eval_keys, out, final_step)
         progress.say(f"video of lane 0 -> {path}")
     progress.say(f"evaluating {config.eval_episodes} greedy episodes per lane...")
-    returns, lengths = evaluate(state.agent, eval_keys)
-    returns, lengths = np.asarray(returns), np.asarray(lengths)  # [lanes, episodes]
+    returns, lengths = host.fetch(evaluate(state.agent, eval_keys))  # [lanes, episodes]
     per_lane = [
         {
             **lane_values(lane, config),
@@ -290,7 +321,7 @@ def train_run(plan: Plan) -> int:
         for lane, r, n_steps in zip(lanes, returns, lengths, strict=True)
     ]
     result = {
-        "env_steps": int(state.env_steps[0]),
+        "env_steps": final_step,
         "episodes": int(config.eval_episodes),
         "return_mean": float(returns.mean()),
         "return_std": float(returns.std()),
@@ -300,6 +331,8 @@ def train_run(plan: Plan) -> int:
         "train_seconds": round(train_seconds, 1),
     }
     runtime.close()
+    if not host.leader:
+        return 0
     rundir.write_json(os.path.join(out, rundir.EVAL_FILE), result)
     if len(lanes) > 1:
         # Sweeps and multi-seed runs: per-value means with bootstrap intervals.

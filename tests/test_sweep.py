@@ -2,6 +2,7 @@
 
 import json
 import os
+import socket
 import subprocess
 import sys
 
@@ -139,3 +140,33 @@ def test_lanes_use_the_most_devices_that_split_them_evenly():
 
     assert [lane_device_count(n, 4) for n in (1, 2, 3, 4, 6, 8, 24)] == [1, 2, 3, 4, 3, 4, 4]
     assert lane_device_count(5, 2) == 1
+
+
+def test_a_sweep_over_two_processes_equals_the_one_process_run(sweep_and_single, tmp_path):
+    # Two "hosts" on this machine (one CPU device each) joined by jax.distributed.
+    sweep, _ = sweep_and_single
+    out = tmp_path / "two-hosts"
+    cmd = [sys.executable, "-m", "jaxrl_hb.run", *TINY, *SWEEP, "--distributed", "--out", str(out)]
+    with socket.socket() as probe:  # a free port for the coordinator
+        probe.bind(("localhost", 0))
+        port = probe.getsockname()[1]
+    procs = []
+    for rank in range(2):
+        env = {
+            **os.environ,
+            "JAX_COORDINATOR_ADDRESS": f"localhost:{port}",
+            "JAX_NUM_PROCESSES": "2",
+            "JAX_PROCESS_ID": str(rank),
+        }
+        procs.append(subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, text=True))
+    errs = [p.communicate(timeout=900)[1] for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], errs[0][-2000:] + errs[1][-2000:]
+    assert "lanes on 2 cpu devices" in errs[0]
+    assert "steps/s" not in errs[1]  # only process 0 reports and writes
+    keys = ["env_step", "lane", "episode_return", "updates", "critic_loss", "q_mean"]
+    _assert_same_metrics(_records(sweep), _records(out), keys)  # each lane logged once
+    one = json.loads((sweep / "eval.json").read_text())["lanes"]
+    two = json.loads((out / "eval.json").read_text())["lanes"]
+    for a, b in zip(one, two, strict=True):
+        np.testing.assert_allclose(a["returns"], b["returns"], rtol=1e-3)
+    assert (out / "summary.csv").exists()

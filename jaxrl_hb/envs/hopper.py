@@ -114,7 +114,10 @@ class HopperMJX:
             raise ValueError(f"num_envs={self.num_envs} must be >= 1")
         mj_model = load_mj_model(self.physics)
         object.__setattr__(self, "mj_model", mj_model)
-        object.__setattr__(self, "mjx_model", mjx.put_model(mj_model))
+        # On this process's own device: MJX would pick global device 0, which in a
+        # multi-host run only process 0 can address.
+        device = jax.local_devices()[0]
+        object.__setattr__(self, "mjx_model", mjx.put_model(mj_model, device=device))
         object.__setattr__(self, "dt", float(mj_model.opt.timestep) * FRAME_SKIP)
         object.__setattr__(self, "init_qpos", jnp.asarray(mj_model.qpos0, jnp.float32))
         object.__setattr__(self, "action_low", jnp.asarray(mj_model.actuator_ctrlrange[:, 0]))

@@ -113,6 +113,7 @@ DQN_BAD_INPUTS = [
         "memory-size=10000000: the run needs 65.8 GiB",
     ),
     (["--algo", "dqn", "--preset", "nature"], "preset='nature'"),
+    (["--algo", "dqn", "--distributed"], "distributed=True is invalid: must be off for --algo dqn"),
 ]
 
 

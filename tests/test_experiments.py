@@ -2,6 +2,7 @@
 
 import csv
 import glob
+import json
 import os
 
 import pytest
@@ -44,9 +45,10 @@ def test_every_budget_is_a_valid_sweep(folder, budget, tmp_path):
         assert sorted({getattr(lane, name) for lane in grid}) == sorted(swept)
 
 
-@pytest.mark.parametrize("name", ["dqn_gamma", "ddpg_memory"])
-def test_smoke_budget_writes_figures_and_summary(name, tmp_path):
-    folder = os.path.join(ROOT, name)
+def test_smoke_budget_writes_figures_and_summary(tmp_path):
+    # One experiment end to end (the baseline: 2 lanes, the cheapest DQN compile); the
+    # runner is the same for all, and every budget of every one is checked above.
+    folder = os.path.join(ROOT, "dqn_baseline")
     figures = tmp_path / "figures"
     code = main(folder, ["--out", str(tmp_path / "run"), "--figures-dir", str(figures)])
     assert code == 0
@@ -57,11 +59,13 @@ def test_smoke_budget_writes_figures_and_summary(name, tmp_path):
     ]
     for png in ("smoke_curves.png", "smoke_return.png"):
         assert (figures / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    spec = load_spec(folder)
-    ((swept, values),) = spec["budgets"]["smoke"].get("sweep", spec["sweep"]).items()
     rows = list(csv.DictReader(open(figures / "smoke_summary.csv")))
-    assert [float(r[swept]) for r in rows] == [float(v) for v in values]
-    assert all(int(r["n_seeds"]) == spec["budgets"]["smoke"]["seeds"] for r in rows)
+    eval_lanes = json.loads((tmp_path / "run" / "eval.json").read_text())["lanes"]
+    assert len(rows) == 1 and int(rows[0]["n_seeds"]) == 2 == len(eval_lanes)  # seeds 0, 1
+    finals = [lane["return_mean"] for lane in eval_lanes]
+    assert float(rows[0]["final_return_mean"]) == pytest.approx(sum(finals) / 2)
+    config = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert (config["preset"], config["lr"], config["total_steps"]) == ("paper", 2.5e-4, 96)
 
 
 def test_unknown_budget_is_refused(capsys):

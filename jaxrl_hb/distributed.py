@@ -16,7 +16,8 @@ def start() -> None:
     """Join the multi-process run (call before any other JAX use)."""
     import jax
 
-    # CPU hosts exchange data through gloo (XLA's default CPU client has no collectives).
+    # CPU hosts exchange data through gloo: JAX's default today, pinned so that the
+    # all-gathers work whatever a later version defaults to.
     jax.config.update("jax_cpu_collectives_implementation", "gloo")
     counts = {
         name: int(os.environ[var])

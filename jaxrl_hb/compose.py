@@ -107,7 +107,8 @@ def tree_nbytes(tree) -> int:
 def agent_nbytes(config: RunConfig) -> int:
     """One lane's agent state (params, target params, optimizer state), from shapes only."""
     agent = build_policy_agent(config)
-    return tree_nbytes(jax.eval_shape(agent.init, jax.random.key(0), to_hparams(config)))
+    key = jax.random.key(config.seed)  # eval_shape reads only its shape: no values are drawn
+    return tree_nbytes(jax.eval_shape(agent.init, key, to_hparams(config)))
 
 
 def env_nbytes(config: RunConfig, num_lanes: int) -> int:
@@ -117,7 +118,8 @@ def env_nbytes(config: RunConfig, num_lanes: int) -> int:
 
         games = num_lanes * (config.num_envs + config.eval_episodes)
         return ALE_BASE_BYTES + ALE_BYTES_PER_ENV * games
-    per_env = tree_nbytes(jax.eval_shape(HopperMJX(num_envs=1).reset, jax.random.key(0)))
+    key = jax.random.key(config.seed)  # shape only, as above
+    per_env = tree_nbytes(jax.eval_shape(HopperMJX(num_envs=1).reset, key))
     return per_env * num_lanes * (config.num_envs + config.eval_episodes)
 
 

@@ -21,6 +21,11 @@ import sys
 import numpy as np
 
 ENV_OF = {"ddpg": "hopper", "dqn": "breakout"}
+# Reference lines drawn on the learning curve: (label, return).
+REFERENCE_LINES = {
+    "ddpg": [],
+    "dqn": [("random agent ~1.7", 1.7), ("paper ~2 (Fig. 3)", 2.0)],
+}
 ANCHORS = {
     "ddpg": "anchor: CleanRL JAX DDPG 1208 +- 659 at 1M steps",
     "dqn": "anchors: random agent ~1.7, the paper ~2 bricks per episode, "
@@ -76,7 +81,58 @@ def summarize(algo, seeds, total_steps) -> dict:
         )
     with open(os.path.join("benchmarks", "results", f"learning_{algo}.json"), "w") as f:
         json.dump(summary, f, indent=2)
+    figure = plot_learning(algo, all_records, per_seed)
+    print(f"learning curve -> {figure}")
     return summary
+
+
+def plot_learning(algo: str, records: list[dict], per_seed: dict, window: int = 50) -> str:
+    """Greedy-eval and training-return curves per seed, with the reference lines.
+
+    The training curve is a running mean over the last `window` chunks that ended an
+    episode (game score for Breakout, episode return for Hopper).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (greedy, training) = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for lane, (seed, values) in enumerate(per_seed.items()):
+        steps, returns = (
+            zip(*values["eval_curve"], strict=True) if values["eval_curve"] else ((), ())
+        )
+        greedy.plot(steps, returns, "o-", label=f"seed {seed}")
+        done = [
+            r for r in records if r.get("lane", 0) == lane and r.get("episode_return") is not None
+        ]
+        scores = np.array([r["episode_return"] for r in done])
+        if len(scores):
+            kernel = np.ones(min(window, len(scores))) / min(window, len(scores))
+            smooth = np.convolve(scores, kernel, mode="valid")
+            training.plot(
+                [r["env_step"] for r in done][len(scores) - len(smooth) :],
+                smooth,
+                label=f"seed {seed}",
+            )
+    for axis in (greedy, training):
+        for (label, value), style in zip(REFERENCE_LINES[algo], ("--", ":"), strict=False):
+            axis.axhline(value, color="grey", linestyle=style, label=label)
+        axis.set_xlabel("agent steps" if algo == "dqn" else "env steps")
+        axis.grid(alpha=0.3)
+        axis.legend(fontsize=8)
+    unit = "game score (5 lives, unclipped)" if algo == "dqn" else "episode return"
+    greedy.set_ylabel(unit)
+    greedy.set_title(
+        "greedy evaluation (10 games, epsilon 0.01)" if algo == "dqn" else "greedy evaluation"
+    )
+    training.set_title(f"training, running mean of {window} chunks' episodes")
+    fig.suptitle(f"{algo.upper()} on {ENV_OF[algo]}: learning curve")
+    fig.tight_layout()
+    path = os.path.join("benchmarks", "results", f"learning_{algo}.png")
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path
 
 
 def main():

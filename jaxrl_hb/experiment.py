@@ -57,6 +57,25 @@ def run_argv(spec: dict, budget: str, out: str) -> list[str]:
     return argv + ["--out", out]
 
 
+def resumable(out: str, argv: list[str]) -> bool:
+    """Whether `out` holds a checkpointed run of exactly the config `argv` asks for.
+
+    A run directory of other settings is not resumed: `jaxrl_hb.run` then refuses to
+    overwrite it and names --force, so a changed experiment.json never continues old data.
+    """
+    import dataclasses
+
+    from jaxrl_hb import checkpoint, cli, rundir
+
+    if not rundir.is_run_dir(out):
+        return False
+    if checkpoint.latest_step(os.path.join(out, rundir.CHECKPOINT_DIR)) is None:
+        return False
+    wanted, _, _ = cli.parse_args(argv)
+    saved = rundir.load_config(out, "out")
+    return dataclasses.replace(saved, force=False) == dataclasses.replace(wanted, force=False)
+
+
 def run_experiment(folder: str, budget: str, out: str, figures_dir: str, force=False) -> int:
     """Train the experiment's sweep into `out`; copy its figures and summary to figures_dir.
 
@@ -68,6 +87,8 @@ def run_experiment(folder: str, budget: str, out: str, figures_dir: str, force=F
     if budget not in BUDGETS:
         raise ConfigError(f"budget={budget!r} is invalid: must be one of {list(BUDGETS)}")
     argv = run_argv(spec, budget, out) + (["--force"] if force else [])
+    if not force and resumable(out, argv):
+        argv = ["--resume", out]  # rerunning the command continues a stopped experiment
     print(f"{spec['title']} ({budget}): python -m jaxrl_hb.run {' '.join(argv)}", flush=True)
     code = run.main(argv)
     if code != 0:

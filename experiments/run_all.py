@@ -1,0 +1,49 @@
+"""Every experiment of experiments/ at one budget, one after another.
+
+    python experiments/run_all.py --budget cpu            # all six, cheapest first
+    python experiments/run_all.py --budget cpu dqn_gamma  # only the ones named
+
+Each experiment resumes where it stopped if its run directory already holds a checkpoint
+of the same settings, so rerunning this command after an interruption continues the
+chain instead of starting it over.
+"""
+
+import argparse
+import os
+import sys
+
+from jaxrl_hb.config import ConfigError
+from jaxrl_hb.experiment import BUDGETS, run_experiment
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+# Hopper's sweeps take minutes at the cpu budget, Breakout's take hours: cheapest first,
+# so an interrupted chain has finished the most experiments.
+ORDER = ("ddpg_gamma", "ddpg_memory", "dqn_baseline", "dqn_gamma", "dqn_exploration", "dqn_memory")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python experiments/run_all.py",
+        description="Run every experiment (or the named ones) at one budget, in turn.",
+    )
+    parser.add_argument("--budget", choices=BUDGETS, default="smoke")
+    parser.add_argument("names", nargs="*", help=f"experiments to run (default: {', '.join(ORDER)})")
+    args = parser.parse_args(argv)
+    unknown = [name for name in args.names if name not in ORDER]
+    if unknown:
+        parser.error(f"unknown experiment {unknown[0]!r}: must be one of {', '.join(ORDER)}")
+    for name in args.names or ORDER:
+        folder = os.path.join(HERE, name)
+        out = os.path.join("runs", "experiments", f"{name}-{args.budget}")
+        try:
+            code = run_experiment(folder, args.budget, out, os.path.join(folder, "figures"))
+        except ConfigError as err:
+            print(f"error: {name}: {err}", file=sys.stderr)
+            return 2
+        if code != 0:
+            return code
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -5,6 +5,7 @@ apart), stepped once per vector step through `host.py`'s ordered callback.
 """
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -43,8 +44,11 @@ def chunk_unroll(config: RunConfig) -> int:
     return config.periods_per_chunk if jax.default_backend() == "cpu" else 1
 
 
-def default_host(num_envs: int) -> BreakoutHost:
-    return BreakoutHost(num_envs, num_threads=0)
+def default_host_factory(config: RunConfig):
+    """num_envs -> ALE Breakout host with the run's env settings."""
+    return functools.partial(
+        BreakoutHost, num_threads=0, fire_on_life_loss=config.fire_on_life_loss
+    )
 
 
 def make_dqn_agent(config: RunConfig):
@@ -56,7 +60,7 @@ def make_dqn_agent(config: RunConfig):
 
 def build_dqn_policy(config: RunConfig, lanes: list[RunConfig], host_factory=None) -> Policy:
     """Greedy evaluation and videos of DQN lanes, on their own (host) Breakout games."""
-    host_factory = host_factory or default_host
+    host_factory = host_factory or default_host_factory(config)
     agent = make_dqn_agent(config)
     lane_seeds = np.array([lane.seed for lane in lanes])
     choose = make_eval_actions(agent, config)
@@ -67,7 +71,7 @@ def build_dqn_policy(config: RunConfig, lanes: list[RunConfig], host_factory=Non
 
 def build_dqn_runtime(config: RunConfig, lanes: list[RunConfig], host_factory=None) -> Runtime:
     """host_factory(num_envs) -> host env (default: ALE Breakout); tests pass a fake."""
-    host_factory = host_factory or default_host
+    host_factory = host_factory or default_host_factory(config)
     num_lanes, envs = len(lanes), config.num_envs
     host = host_factory(num_lanes * envs)
     policy = build_dqn_policy(config, lanes, host_factory)
@@ -200,7 +204,7 @@ def make_breakout_recorder(choose, config: RunConfig, lane_seeds, host_factory):
     def record(agent_state, lane: int, key):
         one_lane = jax.tree.map(lambda x: x[lane : lane + 1], agent_state)
         seeds = host_seeds(lane_seeds[lane : lane + 1], 1) + EVAL_SEED_OFFSET
-        twin = BreakoutRGBTwin(1)
+        twin = BreakoutRGBTwin(1, fire_on_life_loss=config.fire_on_life_loss)
         frames = [twin.reset(seeds)[0]]
         scores, lengths = play_games(
             host_factory(1),

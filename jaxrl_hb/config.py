@@ -79,6 +79,11 @@ class RunConfig:
     explore_steps: int = _f(250_000, "DQN: env steps over which epsilon falls linearly")
     target_update_every: int = _f(250, "DQN: gradient updates between target-network copies")
     double_dqn: bool = _f(True, "DQN: double-DQN targets (online argmax, target value)")
+    # False by default so that run directories written before this field existed (which
+    # played without it) resume unchanged; both DQN presets turn it on.
+    fire_on_life_loss: bool = _f(
+        False, "DQN: press FIRE on the step after a life is lost (serves the next ball)"
+    )
     train_frequency: int = _f(4, "DQN: env steps (summed over envs) per gradient update")
     eval_epsilon: float = _f(0.01, "DQN: epsilon of evaluation games (stops a no-FIRE stall)")
     eval_max_steps: int = _f(27_000, "DQN: cap on agent steps per evaluation game")
@@ -169,6 +174,7 @@ _DQN_SHARED = dict(
     gamma=0.99,
     eval_every=0,
     checkpoint_every=200,
+    fire_on_life_loss=True,
 )
 DQN_PRESETS = {
     # Tuned for a CPU budget of ~1M agent steps (README): Adam 1e-4, double DQN, a short

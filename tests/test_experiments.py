@@ -9,7 +9,7 @@ import pytest
 
 from jaxrl_hb.cli import parse_args
 from jaxrl_hb.config import lanes, validate, validate_sweep
-from jaxrl_hb.experiment import BUDGETS, load_spec, main, run_argv
+from jaxrl_hb.experiment import BUDGETS, load_spec, main, resumable, run_argv
 
 ROOT = os.path.join(os.path.dirname(__file__), "..", "experiments")
 FOLDERS = sorted(os.path.dirname(p) for p in glob.glob(os.path.join(ROOT, "*", "experiment.json")))
@@ -45,12 +45,10 @@ def test_every_budget_is_a_valid_sweep(folder, budget, tmp_path):
         assert sorted({getattr(lane, name) for lane in grid}) == sorted(swept)
 
 
-def test_smoke_budget_writes_figures_and_summary(tmp_path):
-    # One experiment end to end (the baseline: 2 lanes, the cheapest DQN compile); the
-    # runner is the same for all, and every budget of every one is checked above.
-    folder = os.path.join(ROOT, "dqn_baseline")
-    figures = tmp_path / "figures"
-    code = main(folder, ["--out", str(tmp_path / "run"), "--figures-dir", str(figures)])
+@pytest.mark.parametrize("folder", FOLDERS, ids=os.path.basename)
+def test_smoke_budget_writes_figures_and_summary(folder, tmp_path, capsys):
+    spec, figures, run = load_spec(folder), tmp_path / "figures", tmp_path / "run"
+    code = main(folder, ["--out", str(run), "--figures-dir", str(figures)])
     assert code == 0
     assert sorted(os.listdir(figures)) == [
         "smoke_curves.png",
@@ -59,13 +57,47 @@ def test_smoke_budget_writes_figures_and_summary(tmp_path):
     ]
     for png in ("smoke_curves.png", "smoke_return.png"):
         assert (figures / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # One summary row per swept value, each the mean of its seeds' final greedy returns.
+    plan = spec["budgets"]["smoke"]
+    swept = plan.get("sweep", spec["sweep"])
     rows = list(csv.DictReader(open(figures / "smoke_summary.csv")))
-    eval_lanes = json.loads((tmp_path / "run" / "eval.json").read_text())["lanes"]
-    assert len(rows) == 1 and int(rows[0]["n_seeds"]) == 2 == len(eval_lanes)  # seeds 0, 1
-    finals = [lane["return_mean"] for lane in eval_lanes]
-    assert float(rows[0]["final_return_mean"]) == pytest.approx(sum(finals) / 2)
-    config = json.loads((tmp_path / "run" / "config.json").read_text())
-    assert (config["preset"], config["lr"], config["total_steps"]) == ("paper", 2.5e-4, 96)
+    eval_lanes = json.loads((run / "eval.json").read_text())["lanes"]
+    assert len(eval_lanes) == plan["seeds"] * len(rows)
+    assert len(rows) == max(1, len(next(iter(swept.values()), [])))
+    for row in rows:
+        members = [
+            lane["return_mean"]
+            for lane in eval_lanes
+            if all(str(lane[name]) == row[name] for name in swept)
+        ]
+        assert int(row["n_seeds"]) == len(members) == plan["seeds"]
+        assert float(row["final_return_mean"]) == pytest.approx(sum(members) / len(members))
+    config = json.loads((run / "config.json").read_text())
+    assert config["preset"] == spec["preset"]
+    assert config["total_steps"] == plan["flags"]["total_steps"]
+    if os.path.basename(folder) == "ddpg_memory":  # the cheapest: rerunning resumes it
+        before = (run / "metrics.jsonl").read_text()
+        capsys.readouterr()
+        assert main(folder, ["--out", str(run), "--figures-dir", str(figures)]) == 0
+        assert f"python -m jaxrl_hb.run --resume {run}" in capsys.readouterr().out
+        assert (run / "metrics.jsonl").read_text() == before  # finished: nothing retrained
+
+
+def test_a_changed_experiment_is_not_resumed(tmp_path):
+    # A run directory of other settings is refused (naming --force), never continued.
+    folder = os.path.join(ROOT, "ddpg_gamma")
+    spec = load_spec(folder)
+    run = tmp_path / "run"
+    argv = run_argv(spec, "smoke", str(run))
+    config, _, _ = parse_args(argv)
+    from jaxrl_hb import rundir
+
+    rundir.create(str(run), config)
+    (run / rundir.CHECKPOINT_DIR / "100").mkdir(parents=True)  # looks checkpointed
+    assert resumable(str(run), argv)
+    other = run_argv(spec, "smoke", str(run)) + ["--tau", "0.5"]
+    assert not resumable(str(run), other)
+    assert not resumable(str(tmp_path / "missing"), argv)
 
 
 def test_unknown_budget_is_refused(capsys):

@@ -23,6 +23,7 @@ FRAME_SHAPE = (84, 84)
 STACK = 4
 # ALE's Breakout action set: NOOP, FIRE, RIGHT, LEFT.
 BREAKOUT_ACTIONS = 4
+FIRE = 1
 # One seed range per lane, so lanes x envs envs all start from different games.
 SEEDS_PER_LANE = 10_000
 
@@ -46,6 +47,30 @@ def host_seeds(lane_seeds, envs_per_lane: int) -> np.ndarray:
         raise ValueError(f"at most {SEEDS_PER_LANE} envs per lane")
     lane_seeds = np.asarray(lane_seeds, np.int64)[:, None]
     return (lane_seeds * SEEDS_PER_LANE + np.arange(envs_per_lane)[None]).reshape(-1)
+
+
+class LifeLossFire:
+    """Presses FIRE on the agent step after a life is lost, as at the start of a game.
+
+    Breakout serves the next ball only on FIRE. A policy that has not learned that idles
+    until the 27k-step time limit, so its greedy games score ~0 whatever else it learned;
+    CleanRL and SB3 press FIRE at every (life-)episode start for the same reason. In that
+    one state every action becomes FIRE, so the MDP stays consistent (all actions there
+    have the same outcome) and the replay keeps the action the agent chose.
+    """
+
+    def __init__(self, num_envs: int, enabled: bool):
+        self.enabled = enabled
+        self.due = np.zeros(num_envs, bool)
+
+    def actions(self, actions: np.ndarray) -> np.ndarray:
+        """int32 [envs]: FIRE where a life was just lost, the agent's action elsewhere."""
+        actions = np.asarray(actions, np.int32)
+        return np.where(self.due, np.int32(FIRE), actions) if self.enabled else actions
+
+    def observe(self, life_lost_in_play: np.ndarray) -> None:
+        """bool [envs]: a life was lost and the game goes on (a new game fires by itself)."""
+        self.due = np.asarray(life_lost_in_play, bool)
 
 
 class _GameBook:
@@ -102,11 +127,18 @@ class BreakoutHost:
 
     num_actions = BREAKOUT_ACTIONS
 
-    def __init__(self, num_envs: int, num_threads: int = 0, max_frames: int = 108_000):
+    def __init__(
+        self,
+        num_envs: int,
+        num_threads: int = 0,
+        max_frames: int = 108_000,
+        fire_on_life_loss: bool = True,
+    ):
         self.num_envs = num_envs
         self._env = breakout_vector_env(num_envs, num_threads, max_frames)
         self._book = _GameBook(num_envs)
         self._pending_reset = np.zeros(num_envs, bool)
+        self._fire = LifeLossFire(num_envs, fire_on_life_loss)
 
     def reset(self, seeds: np.ndarray) -> np.ndarray:
         """Start a new game in every env; seeds int [envs]. Returns obs uint8 [envs,4,84,84]."""
@@ -114,15 +146,17 @@ class BreakoutHost:
         self._book = _GameBook(self.num_envs)
         self._book.lives = info["lives"].astype(np.int32)
         self._pending_reset[:] = False
+        self._fire.observe(np.zeros(self.num_envs, bool))
         return obs
 
     def step(self, actions: np.ndarray) -> HostStep:
-        obs, reward, game_ended, truncated, info = self._env.step(np.asarray(actions, np.int32))
+        obs, reward, game_ended, truncated, info = self._env.step(self._fire.actions(actions))
         starting = self._pending_reset.copy()  # ALE reset these envs in this step
         terminated, over, score, length = self._book.advance(
             reward.astype(np.float32), info["lives"], game_ended, truncated, starting
         )
         self._pending_reset = over
+        self._fire.observe(terminated & ~over)
         return HostStep(
             obs=obs,
             reward=np.where(starting, 0.0, reward).astype(np.float32),
@@ -146,7 +180,9 @@ class BreakoutRGBTwin:
     the seed); it only renders differently: 210x160 RGB, the last frame of each skip.
     """
 
-    def __init__(self, num_envs: int, max_frames: int = 108_000):
+    def __init__(self, num_envs: int, max_frames: int = 108_000, fire_on_life_loss: bool = True):
+        self._fire = LifeLossFire(num_envs, fire_on_life_loss)
+        self._lives = np.zeros(num_envs, np.int32)
         self._env = breakout_vector_env(
             num_envs,
             0,
@@ -160,7 +196,9 @@ class BreakoutRGBTwin:
 
     def reset(self, seeds: np.ndarray) -> np.ndarray:
         """uint8 [envs, 210, 160, 3]: the first frame of each game."""
-        obs, _ = self._env.reset(seed=np.asarray(seeds, np.int64))
+        obs, info = self._env.reset(seed=np.asarray(seeds, np.int64))
+        self._lives = info["lives"]
+        self._fire.observe(np.zeros(len(self._lives), bool))
         return obs[:, -1]
 
     def step(self, actions: np.ndarray) -> np.ndarray:
@@ -169,8 +207,12 @@ class BreakoutRGBTwin:
         The step's reward and lives stay in `.reward` and `.lives` ([envs]), so tests can
         check the twin plays the same game as the host it follows.
         """
-        obs, self.reward, _, _, info = self._env.step(np.asarray(actions, np.int32))
+        obs, self.reward, ended, truncated, info = self._env.step(self._fire.actions(actions))
         self.lives = info["lives"]
+        # The same rule as the host's: a life lost while the game goes on (an auto-reset
+        # step raises the count, so it never reads as a loss).
+        self._fire.observe((self.lives < self._lives) & ~(ended | truncated))
+        self._lives = self.lives
         return obs[:, -1]
 
     def close(self) -> None:

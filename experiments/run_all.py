@@ -13,7 +13,7 @@ import os
 import sys
 
 from jaxrl_hb.config import ConfigError
-from jaxrl_hb.experiment import BUDGETS, run_experiment
+from jaxrl_hb.experiment import BUDGETS, refresh_readme_table, run_experiment
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 # Hopper's sweeps take minutes at the cpu budget, Breakout's take hours: cheapest first,
@@ -27,11 +27,23 @@ def main(argv=None) -> int:
         description="Run every experiment (or the named ones) at one budget, in turn.",
     )
     parser.add_argument("--budget", choices=BUDGETS, default="smoke")
-    parser.add_argument("names", nargs="*", help=f"experiments to run (default: {', '.join(ORDER)})")
+    parser.add_argument(
+        "names", nargs="*", help=f"experiments to run (default: {', '.join(ORDER)})"
+    )
+    parser.add_argument(
+        "--refresh-tables",
+        action="store_true",
+        help="rewrite each README's budget table from its experiment.json and exit",
+    )
     args = parser.parse_args(argv)
     unknown = [name for name in args.names if name not in ORDER]
     if unknown:
         parser.error(f"unknown experiment {unknown[0]!r}: must be one of {', '.join(ORDER)}")
+    if args.refresh_tables:
+        for name in args.names or ORDER:
+            if refresh_readme_table(os.path.join(HERE, name)):
+                print(f"experiments/{name}/README.md: budget table rewritten")
+        return 0
     for name in args.names or ORDER:
         folder = os.path.join(HERE, name)
         out = os.path.join("runs", "experiments", f"{name}-{args.budget}")

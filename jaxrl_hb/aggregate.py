@@ -309,7 +309,11 @@ def _draw(ax, curve: dict, color: str, label: str | None, markers: bool) -> None
     ax.fill_between(curve["steps"], curve["low"], curve["high"], color=color, alpha=0.25, lw=0)
 
 
-def plot_returns(curves: list, path: str, key: str, title: str) -> str:
+# What a return is, per env, for the y axis.
+RETURN_UNITS = {"breakout": "game score, 5 lives, unclipped", "hopper": "episode return"}
+
+
+def plot_returns(curves: list, path: str, key: str, title: str, unit: str = "return") -> str:
     """aggregate_return.png: curves is one (label, curve or None) per group."""
     fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
     for index, (label, curve) in enumerate(curves):
@@ -322,7 +326,7 @@ def plot_returns(curves: list, path: str, key: str, title: str) -> str:
         ax.text(0.5, 0.5, f"no {key} logged yet", ha="center", transform=ax.transAxes)
     ax.set_xlabel("env steps")
     source = "greedy eval" if key == "eval_return" else "training episodes"
-    ax.set_ylabel(f"return (game score, {source})")
+    ax.set_ylabel(f"{unit} ({source})")
     ax.set_title(title, fontsize="medium")
     ax.grid(alpha=0.3)
     fig.tight_layout()
@@ -406,7 +410,10 @@ def aggregate_run(run_dir: str) -> dict:
     return_key = next((k for k in RETURN_KEYS if k in present), RETURN_KEYS[-1])
     paths = []
     curves = [(g.label, group_curve(by_lane, g, return_key)) for g in groups]
-    paths.append(plot_returns(curves, os.path.join(plots_dir, RETURN_PLOT), return_key, title))
+    unit = RETURN_UNITS.get(config.env, "return") if config else "return"
+    paths.append(
+        plot_returns(curves, os.path.join(plots_dir, RETURN_PLOT), return_key, title, unit)
+    )
     panels = {
         key: [(g.label, group_curve(by_lane, g, key)) for g in groups]
         for key in LOSS_KEYS

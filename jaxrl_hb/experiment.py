@@ -104,6 +104,42 @@ def run_experiment(folder: str, budget: str, out: str, figures_dir: str, force=F
     return 0
 
 
+TABLE_HEADER = "| budget | baseline preset | seeds | sweep | flags |"
+
+
+def budget_table(spec: dict) -> str:
+    """The README table of an experiment's budgets (Markdown), derived from experiment.json."""
+    rows = [TABLE_HEADER, "|---|---|---|---|---|"]
+    for budget in BUDGETS:
+        plan = spec["budgets"][budget]
+        sweep = plan.get("sweep", spec["sweep"])
+        flags = ", ".join(
+            f"`--{name.replace('_', '-')} {value}`"
+            for name, value in plan.get("flags", {}).items()
+            if name not in sweep
+        )
+        rows.append(
+            f"| `{budget}` | `{plan.get('preset', spec['preset'])}` | {plan['seeds']} | "
+            f"{json.dumps(sweep) if sweep else '-'} | {flags} |"
+        )
+    return "\n".join(rows)
+
+
+def refresh_readme_table(folder: str) -> bool:
+    """Rewrite the budget table in folder/README.md from experiment.json; True if changed."""
+    path = os.path.join(folder, "README.md")
+    with open(path) as f:
+        lines = f.read().split("\n")
+    start = lines.index(TABLE_HEADER)
+    end = next(i for i in range(start, len(lines)) if not lines[i].startswith("|"))
+    new = lines[:start] + budget_table(load_spec(folder)).split("\n") + lines[end:]
+    if new == lines:
+        return False
+    with open(path, "w") as f:
+        f.write("\n".join(new))
+    return True
+
+
 def main(folder: str, argv=None) -> int:
     """The CLI every experiments/<name>/run.py calls with its own folder."""
     name = os.path.basename(os.path.abspath(folder))

@@ -21,6 +21,25 @@ os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
 import pytest  # noqa: E402  (after the environment above is set)
 
 
+def pytest_collection_modifyitems(items):
+    """Keep the tests that share a module- or session-scoped fixture on one xdist worker.
+
+    The suite runs on two workers (`-n 2 --dist loadgroup` in pyproject.toml): XLA
+    compiles on one thread, so a second process keeps the other core busy. A shared
+    fixture (the CLI run, the 8-lane sweep) is built once per worker that needs it, so
+    its users are grouped under the fixture's name; every other test goes anywhere.
+    """
+    for item in items:
+        definitions = getattr(item, "_fixtureinfo", None)
+        if definitions is None:
+            continue
+        for name, defs in definitions.name2fixturedefs.items():
+            ours = defs[-1].baseid.startswith("tests")  # not pytest's own tmp_path_factory
+            if ours and defs[-1].scope in ("module", "session"):
+                item.add_marker(pytest.mark.xdist_group(name))
+                break
+
+
 @pytest.fixture(scope="session")
 def sweep_and_single(tmp_path_factory):
     """An 8-lane DDPG sweep and the single run equal to its lane 5 (several files use them)."""

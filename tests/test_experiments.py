@@ -9,7 +9,7 @@ import pytest
 
 from jaxrl_hb.cli import parse_args
 from jaxrl_hb.config import lanes, validate, validate_sweep
-from jaxrl_hb.experiment import BUDGETS, load_spec, main, resumable, run_argv
+from jaxrl_hb.experiment import BUDGETS, budget_table, load_spec, main, resumable, run_argv
 
 ROOT = os.path.join(os.path.dirname(__file__), "..", "experiments")
 FOLDERS = sorted(os.path.dirname(p) for p in glob.glob(os.path.join(ROOT, "*", "experiment.json")))
@@ -28,6 +28,14 @@ def test_the_paper_experiments_are_all_there():
     for folder in FOLDERS:
         assert os.path.isfile(os.path.join(folder, "run.py"))
         assert os.path.isfile(os.path.join(folder, "README.md"))
+
+
+@pytest.mark.parametrize("folder", FOLDERS, ids=os.path.basename)
+def test_readme_budget_table_matches_experiment_json(folder):
+    readme = open(os.path.join(folder, "README.md")).read()
+    assert budget_table(load_spec(folder)) in readme, (
+        "stale table: python experiments/run_all.py --refresh-tables"
+    )
 
 
 @pytest.mark.parametrize("budget", BUDGETS)

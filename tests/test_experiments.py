@@ -112,3 +112,18 @@ def test_unknown_budget_is_refused(capsys):
     with pytest.raises(SystemExit):
         main(FOLDERS[0], ["--budget", "huge"])
     assert "invalid choice: 'huge'" in capsys.readouterr().err
+
+
+def test_run_all_knows_every_experiment_and_refuses_others(capsys):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("run_all", os.path.join(ROOT, "run_all.py"))
+    run_all = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(run_all)
+    assert sorted(run_all.ORDER) == sorted(os.path.basename(f) for f in FOLDERS)
+    with pytest.raises(SystemExit) as exit_info:
+        run_all.main(["--budget", "smoke", "dqn_gama"])
+    assert exit_info.value.code == 2
+    assert "unknown experiment 'dqn_gama'" in capsys.readouterr().err
+    assert run_all.main(["--refresh-tables"]) == 0  # the committed tables are current
+    assert capsys.readouterr().out == ""

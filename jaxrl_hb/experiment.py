@@ -43,17 +43,31 @@ def load_spec(folder: str) -> dict:
     return spec
 
 
+def budget_plan(spec: dict, budget: str) -> tuple[str, int, dict, dict]:
+    """(preset, seeds, sweep, fixed flags) of the experiment at `budget`.
+
+    A budget may use another baseline preset and rescale the sweep; a flag that is also
+    swept is dropped from the fixed ones (the swept values win).
+    """
+    plan = spec["budgets"][budget]
+    sweep = plan.get("sweep", spec["sweep"])
+    fixed = {name: value for name, value in plan.get("flags", {}).items() if name not in sweep}
+    return plan.get("preset", spec["preset"]), plan["seeds"], sweep, fixed
+
+
+def flag(name: str) -> str:
+    """The CLI flag of a config field: memory_size -> --memory-size."""
+    return "--" + name.replace("_", "-")
+
+
 def run_argv(spec: dict, budget: str, out: str) -> list[str]:
     """The `jaxrl_hb.run` command line of the experiment at `budget`."""
-    plan = spec["budgets"][budget]
-    preset = plan.get("preset", spec["preset"])  # a budget may use another baseline
-    argv = ["--algo", spec["algo"], "--preset", preset, "--seeds", str(plan["seeds"])]
-    sweep = plan.get("sweep", spec["sweep"])  # a budget may rescale it
+    preset, seeds, sweep, fixed = budget_plan(spec, budget)
+    argv = ["--algo", spec["algo"], "--preset", preset, "--seeds", str(seeds)]
     for name, values in sweep.items():
-        argv += [f"--{name.replace('_', '-')}", ",".join(str(v) for v in values)]
-    for name, value in plan.get("flags", {}).items():
-        if name not in sweep:  # the swept values win over the budget's fixed one
-            argv += [f"--{name.replace('_', '-')}", str(value)]
+        argv += [flag(name), ",".join(str(v) for v in values)]
+    for name, value in fixed.items():
+        argv += [flag(name), str(value)]
     return argv + ["--out", out]
 
 
@@ -111,17 +125,10 @@ def budget_table(spec: dict) -> str:
     """The README table of an experiment's budgets (Markdown), derived from experiment.json."""
     rows = [TABLE_HEADER, "|---|---|---|---|---|"]
     for budget in BUDGETS:
-        plan = spec["budgets"][budget]
-        sweep = plan.get("sweep", spec["sweep"])
-        flags = ", ".join(
-            f"`--{name.replace('_', '-')} {value}`"
-            for name, value in plan.get("flags", {}).items()
-            if name not in sweep
-        )
-        rows.append(
-            f"| `{budget}` | `{plan.get('preset', spec['preset'])}` | {plan['seeds']} | "
-            f"{json.dumps(sweep) if sweep else '-'} | {flags} |"
-        )
+        preset, seeds, sweep, fixed = budget_plan(spec, budget)
+        flags = ", ".join(f"`{flag(name)} {value}`" for name, value in fixed.items())
+        swept = json.dumps(sweep) if sweep else "-"
+        rows.append(f"| `{budget}` | `{preset}` | {seeds} | {swept} | {flags} |")
     return "\n".join(rows)
 
 

@@ -25,7 +25,7 @@ from jaxrl_hb.envs.atari import (
 from jaxrl_hb.frame_replay import make_frame_buffer
 from jaxrl_hb.host import make_host_step
 from jaxrl_hb.networks import NatureQNetwork
-from jaxrl_hb.train_host import make_host_train
+from jaxrl_hb.train_host import lane_map, make_host_train
 
 # Evaluation games are seeded half a lane's seed range away from the training games.
 EVAL_SEED_OFFSET = SEEDS_PER_LANE // 2
@@ -42,6 +42,16 @@ def chunk_unroll(config: RunConfig) -> int:
     if config.chunk_unroll:
         return config.chunk_unroll
     return config.periods_per_chunk if jax.default_backend() == "cpu" else 1
+
+
+def lanes_unrolled(config: RunConfig) -> bool:
+    """Whether each lane's act and update is its own computation instead of one vmap: on
+    CPU, where a vmapped convolution becomes a ~2.5x slower grouped convolution
+    (benchmarks/lane_batching.py); vmapped on accelerators, which compile one program faster.
+    """
+    if config.lane_batching != "auto":
+        return config.lane_batching == "unroll"
+    return jax.default_backend() == "cpu"
 
 
 def default_host_factory(config: RunConfig):
@@ -88,6 +98,7 @@ def build_dqn_runtime(config: RunConfig, lanes: list[RunConfig], host_factory=No
         periods_per_chunk=config.periods_per_chunk,
         unroll=chunk_unroll(config),
         capacity_of=lambda hparams: hparams.memory_size,
+        unroll_lanes=lanes_unrolled(config),
     )
     lane_seeds = np.array([lane.seed for lane in lanes])
     learning_starts = np.array([lane.learning_starts for lane in lanes])
@@ -124,6 +135,8 @@ def build_dqn_runtime(config: RunConfig, lanes: list[RunConfig], host_factory=No
         f"{config.train_frequency} agent steps, chunk of {config.periods_per_chunk} periods "
         f"(unroll {chunk_unroll(config)})"
     )
+    if num_lanes > 1:
+        description += ", lanes " + ("unrolled" if lanes_unrolled(config) else "vmapped")
     return Runtime(init, run_chunk, policy, reattach, host.close, description)
 
 
@@ -132,6 +145,7 @@ def make_eval_actions(agent, config: RunConfig):
     the agent's own epsilon-greedy `act`, with epsilon held at `eval_epsilon`."""
     eps = config.eval_epsilon
     eval_hparams = to_hparams(dataclasses.replace(config, epsilon_start=eps, epsilon_end=eps))
+    unrolled = lanes_unrolled(config)
 
     @jax.jit
     def actions(agent_state, obs, keys, step):
@@ -140,7 +154,7 @@ def make_eval_actions(agent, config: RunConfig):
         def one_lane(state, lane_obs, key):
             return agent.act(state, lane_obs, key, eval_hparams, 0)
 
-        return jax.vmap(one_lane)(agent_state, obs, step_keys)
+        return lane_map(one_lane, obs.shape[0], unrolled)(agent_state, obs, step_keys)
 
     return actions
 

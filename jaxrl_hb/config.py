@@ -17,6 +17,8 @@ from jaxrl_hb.agents.ddpg import DDPGHParams
 from jaxrl_hb.agents.dqn import DQNHParams
 
 # Each algorithm with the env it trains on.
+# How DQN lanes share a computation (compose_dqn.lanes_unrolled): auto picks per backend.
+LANE_BATCHING = ("auto", "vmap", "unroll")
 ENV_OF = {"ddpg": "hopper", "dqn": "breakout"}
 ALGOS = tuple(ENV_OF)
 ENVS = tuple(ENV_OF.values())
@@ -89,6 +91,9 @@ class RunConfig:
     eval_max_steps: int = _f(27_000, "DQN: cap on agent steps per evaluation game")
     periods_per_chunk: int = _f(8, "DQN: train periods (env steps + 1 update) per chunk")
     chunk_unroll: int = _f(0, "DQN: periods unrolled in the chunk's scan (0: auto per backend)")
+    lane_batching: str = _f(
+        "auto", "DQN sweeps: lanes as one vmap or unrolled per lane (auto | vmap | unroll)"
+    )
     # -- static settings (shapes and loop lengths) -----------------------------------
     batch_size: int = _f(256, "minibatch size per gradient update")
     memory_size: int = _f(1_000_000, "replay memory capacity, in transitions")
@@ -223,6 +228,8 @@ def validate(config: RunConfig) -> RunConfig:
         bad("env", f"{ENV_OF[config.algo]!r} for --algo {config.algo} (pairs: {ENV_OF})")
     if config.preset not in PRESETS[config.algo]:
         bad("preset", f"one of {sorted(PRESETS[config.algo])}")
+    if config.lane_batching not in LANE_BATCHING:
+        bad("lane_batching", f"one of {list(LANE_BATCHING)}")
     if config.physics not in PHYSICS:
         bad("physics", f"one of {sorted(PHYSICS)}")
     for name in (

@@ -90,23 +90,40 @@ def resumable(out: str, argv: list[str]) -> bool:
     return dataclasses.replace(saved, force=False) == dataclasses.replace(wanted, force=False)
 
 
+def finished(out: str) -> bool:
+    """Whether the run in `out` trained to its config's total_steps and wrote eval.json."""
+    from jaxrl_hb import rundir
+
+    path = os.path.join(out, rundir.EVAL_FILE)
+    if not (os.path.isfile(path) and os.path.isfile(os.path.join(out, "summary.csv"))):
+        return False
+    with open(path) as f:
+        evaluated = json.load(f).get("env_steps", 0)
+    return evaluated >= rundir.load_config(out, "out").total_steps
+
+
 def run_experiment(folder: str, budget: str, out: str, figures_dir: str, force=False) -> int:
     """Train the experiment's sweep into `out`; copy its figures and summary to figures_dir.
 
     Returns the training CLI's exit status (0: done; the figures are then in place).
     """
-    from jaxrl_hb import run
+    from jaxrl_hb import run, rundir
 
     spec = load_spec(folder)
     if budget not in BUDGETS:
         raise ConfigError(f"budget={budget!r} is invalid: must be one of {list(BUDGETS)}")
     argv = run_argv(spec, budget, out) + (["--force"] if force else [])
+    done = False
     if not force and resumable(out, argv):
         argv = ["--resume", out]  # rerunning the command continues a stopped experiment
+        done = finished(out)
     print(f"{spec['title']} ({budget}): python -m jaxrl_hb.run {' '.join(argv)}", flush=True)
-    code = run.main(argv)
-    if code != 0:
-        return code
+    if done:  # a finished experiment is not evaluated again, only its figures copied
+        print(f"{out} has finished ({rundir.EVAL_FILE} is there): copying its figures")
+    else:
+        code = run.main(argv)
+        if code != 0:
+            return code
     os.makedirs(figures_dir, exist_ok=True)
     for source, name in FIGURES.items():
         shutil.copy(

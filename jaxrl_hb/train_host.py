@@ -48,20 +48,23 @@ class HostTrainer(NamedTuple):
     run_chunk: Callable  # (state, hparams, learn: bool static) -> (state, ChunkMetrics)
 
 
-def lane_map(fn: Callable, num_lanes: int) -> Callable:
-    """`jax.vmap(fn)` over the lane axis; for one lane, fn on the squeezed arrays instead.
+def lane_map(fn: Callable, num_lanes: int, unrolled: bool) -> Callable:
+    """fn mapped over the leading lane axis of every argument and output.
 
-    Why: a vmapped convolution (batched kernels) lowers to a grouped convolution that
-    XLA CPU runs several times slower, so a single run must not pay for the lane axis.
+    `unrolled=False`: `jax.vmap(fn)`. `unrolled=True`: fn traced once per lane on that
+    lane's slices, outputs stacked. Why both: a vmapped convolution (batched kernels)
+    lowers to a grouped convolution, which XLA CPU runs ~2.5x slower than the same lanes
+    as separate convolutions (benchmarks/lane_batching.py), while accelerators run the grouped
+    one well and compile it faster. A single lane is never vmapped.
     """
-    if num_lanes > 1:
+    if num_lanes > 1 and not unrolled:
         return jax.vmap(fn)
 
-    def squeezed(*args):
-        out = fn(*jax.tree.map(lambda x: x[0], args))
-        return jax.tree.map(lambda x: x[None], out)
+    def per_lane(*args):
+        outs = [fn(*jax.tree.map(lambda x, i=i: x[i], args)) for i in range(num_lanes)]
+        return jax.tree.map(lambda *xs: jnp.stack(xs), *outs)
 
-    return squeezed
+    return per_lane
 
 
 def clip_reward(reward: chex.Array) -> chex.Array:
@@ -80,8 +83,12 @@ def make_host_train(
     periods_per_chunk: int,
     unroll: int,
     capacity_of: Callable[[PyTree], chex.Array],
+    unroll_lanes: bool = False,
 ) -> HostTrainer:
-    """host_step(actions int32 [lanes * envs]) -> HostStep of [lanes * envs] arrays."""
+    """host_step(actions int32 [lanes * envs]) -> HostStep of [lanes * envs] arrays.
+
+    unroll_lanes: act and update each lane as its own computation (see `lane_map`).
+    """
     lanes, envs = num_lanes, envs_per_lane
 
     def init(keys: chex.PRNGKey, hparams: PyTree, obs: chex.Array) -> HostTrainState:
@@ -105,7 +112,7 @@ def make_host_train(
     def vector_step(state: HostTrainState, hparams):
         """Act and step the host envs; the replay item is returned, written at chunk end."""
         keys = jax.vmap(jax.random.split)(state.key)  # [lanes, 2]
-        actions = lane_map(agent.act, lanes)(
+        actions = lane_map(agent.act, lanes, unroll_lanes)(
             state.agent, state.obs, keys[:, 1], hparams, state.env_steps
         )  # [lanes, envs]
         out = jax.tree.map(split_lanes, host_step(actions.reshape(-1)))
@@ -159,7 +166,7 @@ def make_host_train(
             key = keys[:, 0]
             # Sampled across lanes in one gather (see FrameReplay.sample_lanes), not vmapped.
             batch = buffer.sample_lanes(state.buffer, keys[:, 1])
-            agent_state, m, started = lane_map(one_lane, lanes)(
+            agent_state, m, started = lane_map(one_lane, lanes, unroll_lanes)(
                 agent_state, batch, keys[:, 2], hparams, state.env_steps
             )
             metrics.append(m)

@@ -87,6 +87,7 @@ BAD_INPUTS = [
     (["--env", "walker"], "env='walker'"),
     (["--preset", "fancy"], "preset='fancy'"),
     (["--physics", "rk2"], "physics='rk2'"),
+    (["--algo", "dqn", "--lane-batching", "pmap"], "lane-batching='pmap' is invalid"),
     (["--total-steps", "0"], "total-steps=0"),
     (["--batch-size", "0"], "batch-size=0"),
     (["--memory-size", "-5"], "memory-size=-5"),

@@ -4,12 +4,21 @@ import csv
 import glob
 import json
 import os
+import shutil
 
 import pytest
 
 from jaxrl_hb.cli import parse_args
 from jaxrl_hb.config import lanes, validate, validate_sweep
-from jaxrl_hb.experiment import BUDGETS, budget_table, load_spec, main, resumable, run_argv
+from jaxrl_hb.experiment import (
+    BUDGETS,
+    budget_table,
+    finished,
+    load_spec,
+    main,
+    resumable,
+    run_argv,
+)
 
 ROOT = os.path.join(os.path.dirname(__file__), "..", "experiments")
 FOLDERS = sorted(os.path.dirname(p) for p in glob.glob(os.path.join(ROOT, "*", "experiment.json")))
@@ -58,11 +67,8 @@ def test_smoke_budget_writes_figures_and_summary(folder, tmp_path, capsys):
     spec, figures, run = load_spec(folder), tmp_path / "figures", tmp_path / "run"
     code = main(folder, ["--out", str(run), "--figures-dir", str(figures)])
     assert code == 0
-    assert sorted(os.listdir(figures)) == [
-        "smoke_curves.png",
-        "smoke_return.png",
-        "smoke_summary.csv",
-    ]
+    figure_names = ["smoke_curves.png", "smoke_return.png", "smoke_summary.csv"]
+    assert sorted(os.listdir(figures)) == figure_names
     for png in ("smoke_curves.png", "smoke_return.png"):
         assert (figures / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # One summary row per swept value, each the mean of its seeds' final greedy returns.
@@ -86,9 +92,14 @@ def test_smoke_budget_writes_figures_and_summary(folder, tmp_path, capsys):
     if os.path.basename(folder) == "ddpg_memory":  # the cheapest: rerunning resumes it
         before = (run / "metrics.jsonl").read_text()
         capsys.readouterr()
+        evaluated = (run / "eval.json").stat().st_mtime_ns
+        shutil.rmtree(figures)
         assert main(folder, ["--out", str(run), "--figures-dir", str(figures)]) == 0
-        assert f"python -m jaxrl_hb.run --resume {run}" in capsys.readouterr().out
+        out = capsys.readouterr().out
+        assert f"python -m jaxrl_hb.run --resume {run}" in out and "has finished" in out
         assert (run / "metrics.jsonl").read_text() == before  # finished: nothing retrained
+        assert (run / "eval.json").stat().st_mtime_ns == evaluated  # nor evaluated again
+        assert sorted(os.listdir(figures)) == sorted(figure_names)  # figures copied again
 
 
 def test_a_changed_experiment_is_not_resumed(tmp_path):
@@ -106,6 +117,20 @@ def test_a_changed_experiment_is_not_resumed(tmp_path):
     other = run_argv(spec, "smoke", str(run)) + ["--tau", "0.5"]
     assert not resumable(str(run), other)
     assert not resumable(str(tmp_path / "missing"), argv)
+
+
+def test_only_a_run_evaluated_at_its_total_steps_counts_as_finished(tmp_path):
+    from jaxrl_hb import rundir
+
+    spec = load_spec(os.path.join(ROOT, "ddpg_gamma"))
+    config, _, _ = parse_args(run_argv(spec, "smoke", str(tmp_path / "run")))
+    run = tmp_path / "run"
+    rundir.create(str(run), config)
+    assert not finished(str(run))  # no eval.json yet
+    (run / "summary.csv").write_text("gamma\n")
+    for steps, done in [(config.total_steps - 1, False), (config.total_steps, True)]:
+        (run / "eval.json").write_text(json.dumps({"env_steps": steps}))
+        assert finished(str(run)) == done
 
 
 def test_unknown_budget_is_refused(capsys):

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from jaxrl_hb.compose import stack_lanes
-from jaxrl_hb.compose_dqn import build_dqn_runtime
+from jaxrl_hb.compose_dqn import build_dqn_runtime, lanes_unrolled
 from jaxrl_hb.config import from_preset, lanes, validate
 from jaxrl_hb.envs.atari import CountingHost, host_seeds
 from jaxrl_hb.host import make_host_step
@@ -123,3 +123,19 @@ def test_a_lane_equals_its_single_run_and_seeds_differ(two_lanes):
         np.testing.assert_allclose(a, b[0], rtol=1e-4, atol=1e-6)
     other = jax.tree.map(lambda x: x[0], state.agent.params)
     assert not np.allclose(jax.tree.leaves(other)[0], jax.tree.leaves(lane)[0])
+
+
+def test_lanes_train_the_same_vmapped_or_unrolled(two_lanes):
+    # On CPU "auto" unrolls the lanes (a vmapped conv is a slow grouped conv there); the
+    # vmapped program must learn the same thing, to float rounding.
+    config, (state, history, _) = two_lanes
+    assert lanes_unrolled(config) == (jax.default_backend() == "cpu")
+    vmapped_config = dataclasses.replace(config, lane_batching="vmap")
+    assert not lanes_unrolled(vmapped_config)
+    assert lanes_unrolled(dataclasses.replace(config, lane_batching="unroll"))
+    vmapped, vmapped_history, _ = _train(vmapped_config, lanes(vmapped_config), chunks=5)
+    for a, b in zip(jax.tree.leaves(state.agent.params), jax.tree.leaves(vmapped.agent.params)):
+        np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(
+        history[-1].agent["loss"], vmapped_history[-1].agent["loss"], rtol=1e-4
+    )

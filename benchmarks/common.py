@@ -33,6 +33,17 @@ def median_rate(fn, work: float, repeats: int) -> tuple[float, list[float]]:
 
 
 def write_result(name: str, data: dict) -> str:
+    """Write results/<name>.json with the command line, hardware and JAX backend added."""
+    import sys
+
+    import jax
+
+    data = {
+        "command": "python " + " ".join(sys.argv),
+        "hardware": hardware(),
+        "backend": jax.default_backend(),
+        **data,
+    }
     os.makedirs(RESULTS_DIR, exist_ok=True)
     path = os.path.join(RESULTS_DIR, f"{name}.json")
     with open(path, "w") as f:

@@ -24,7 +24,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from benchmarks.common import hardware, write_result  # noqa: E402
+from benchmarks.common import write_result  # noqa: E402
 from jaxrl_hb.agents.dqn import make_dqn  # noqa: E402
 from jaxrl_hb.compose import stack_lanes  # noqa: E402
 from jaxrl_hb.compose_dqn import build_dqn_runtime  # noqa: E402
@@ -36,10 +36,12 @@ from jaxrl_hb.types import Transition  # noqa: E402
 WARM_STEPS = 2_000  # replay filled before timing; every timed step learns
 
 
-def ours_rate(config, chunks: int) -> tuple[float, callable]:
-    runtime = build_dqn_runtime(config, [config])
-    hparams = stack_lanes([config])
-    state = runtime.init(jax.random.split(jax.random.key(0), 1), hparams)
+def ours_rate(config, chunks: int, lane_configs=None) -> tuple[callable, callable]:
+    """measure() -> agent steps/s per lane of `python -m jaxrl_hb.run`'s runtime; close()."""
+    lane_configs = lane_configs or [config]
+    runtime = build_dqn_runtime(config, lane_configs)
+    hparams = stack_lanes(lane_configs)
+    state = runtime.init(jax.random.split(jax.random.key(0), len(lane_configs)), hparams)
     while int(state.env_steps[0]) < config.learning_starts + config.env_steps_per_chunk:
         state, _ = runtime.run_chunk(state, hparams)  # warm-up, then compile the learn chunk
     jax.block_until_ready(state)
@@ -165,9 +167,6 @@ def main():
     write_result(
         args.name,
         {
-            "command": "python benchmarks/dqn_throughput.py " + " ".join(sys.argv[1:]),
-            "hardware": hardware(),
-            "backend": jax.default_backend(),
             "rates": rates,
             "medians": medians,
         },

@@ -2,7 +2,8 @@
 
 An ordered io_callback cannot be vmapped, so unlike `train.py` (which is vmapped from
 outside), this loop carries a leading `[lanes]` axis itself: agents, replay and keys are
-vmapped per lane, and each vector step makes one host call for all `lanes * envs` envs.
+mapped per lane (`lane_map`: vmapped, or unrolled on CPU), and each vector step makes one
+host call for all `lanes * envs` envs.
 
 One *period* is `steps_per_period` vector steps (act, host step, replay write) followed
 by `updates_per_period` gradient updates, so that there is one update per

@@ -1,0 +1,102 @@
+"""One DQN gradient update (Nature CNN, batch 32) for N lanes: vmapped against unrolled.
+
+Isolates what `benchmarks/lane_batching.py` measures in the whole training loop: the
+real `agent.update` (double DQN, Huber loss, Adam) on random uint8 stacks, for each lane
+count jitted two ways, `train_host.lane_map` with `unrolled=False` (one vmap: XLA makes
+the batched kernels a grouped convolution) and `unrolled=True`. Repeats interleaved,
+medians reported, per lane update and for all lanes.
+
+    python benchmarks/cnn_update.py [--lanes 1,2,6] [--repeats 5] [--calls 5]
+"""
+
+import argparse
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+from benchmarks.common import write_result  # noqa: E402
+from jaxrl_hb.compose import stack_lanes  # noqa: E402
+from jaxrl_hb.compose_dqn import make_dqn_agent  # noqa: E402
+from jaxrl_hb.config import from_preset, lanes, validate  # noqa: E402
+from jaxrl_hb.train_host import lane_map  # noqa: E402
+from jaxrl_hb.types import Transition  # noqa: E402
+
+BATCH = 32
+
+
+def random_batches(num_lanes: int, seed: int = 0) -> Transition:
+    """Transition with leaves [lanes, 32, ...]: uint8 stacks [4, 84, 84], as replay gives."""
+    rng = np.random.default_rng(seed)
+    stacks = lambda: rng.integers(0, 256, (num_lanes, BATCH, 4, 84, 84), np.uint8)  # noqa: E731
+    return Transition(
+        obs=jnp.asarray(stacks()),
+        action=jnp.asarray(rng.integers(0, 4, (num_lanes, BATCH)), jnp.int32),
+        reward=jnp.asarray(rng.integers(0, 2, (num_lanes, BATCH)), jnp.float32),
+        next_obs=jnp.asarray(stacks()),
+        terminated=jnp.asarray(rng.random((num_lanes, BATCH)) < 0.05),
+    )
+
+
+def build(num_lanes: int, unrolled: bool):
+    """A jitted call doing one update in every lane, with its inputs; returns call()."""
+    config = validate(from_preset("default", algo="dqn", seeds=num_lanes))
+    lane_configs = lanes(config)
+    agent = make_dqn_agent(config)
+    hparams = stack_lanes(lane_configs)
+    keys = jax.random.split(jax.random.key(0), num_lanes)
+    state = jax.vmap(agent.init)(keys, hparams)
+    batch = random_batches(num_lanes)
+    update = jax.jit(lane_map(agent.update, num_lanes, unrolled))
+
+    def call():
+        return update(state, batch, hparams, keys)
+
+    jax.block_until_ready(call())  # compile
+    return call
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--lanes", default="1,2,6", help="lane counts, comma separated")
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--calls", type=int, default=5, help="updates per timed repeat")
+    args = parser.parse_args()
+
+    calls = {}
+    for count in (int(n) for n in args.lanes.split(",")):
+        for unrolled in (False, True) if count > 1 else (True,):
+            calls[(count, "unroll" if unrolled else "vmap")] = build(count, unrolled)
+    seconds = {case: [] for case in calls}
+    for _ in range(args.repeats):
+        for case, call in calls.items():
+            start = time.perf_counter()
+            for _ in range(args.calls):
+                out = call()
+            jax.block_until_ready(out)
+            seconds[case].append((time.perf_counter() - start) / args.calls)
+    header = ("lanes", "mapping", "ms, all lanes", "ms per lane", "vs vmap")
+    print("\n{:>5s} {:>8s} {:>14s} {:>12s} {:>8s}".format(*header))
+    medians = {}
+    for (count, mapping), times in seconds.items():
+        ms = 1000 * float(np.median(times))
+        medians[f"{count} lanes, {mapping}"] = ms
+        vmapped = medians.get(f"{count} lanes, vmap")
+        ratio = f"{vmapped / ms:7.2f}x" if vmapped and mapping == "unroll" else ""
+        print(f"{count:5d} {mapping:>8s} {ms:14.1f} {ms / count:12.1f} {ratio:>8s}")
+    write_result(
+        "cnn_update",
+        {
+            "median_ms_all_lanes": medians,
+            "seconds": {f"{c} lanes, {m}": t for (c, m), t in seconds.items()},
+        },
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -46,8 +46,9 @@ def chunk_unroll(config: RunConfig) -> int:
 
 def lanes_unrolled(config: RunConfig) -> bool:
     """Whether each lane's act and update is its own computation instead of one vmap: on
-    CPU, where a vmapped convolution becomes a ~2.5x slower grouped convolution
-    (benchmarks/lane_batching.py); vmapped on accelerators, which compile one program faster.
+    CPU, where a vmapped convolution becomes a grouped convolution and a 6-lane sweep
+    trains ~2x slower (benchmarks/lane_batching.py); vmapped on accelerators, which
+    compile one program faster.
     """
     if config.lane_batching != "auto":
         return config.lane_batching == "unroll"

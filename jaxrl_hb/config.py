@@ -16,9 +16,9 @@ import jax.numpy as jnp
 from jaxrl_hb.agents.ddpg import DDPGHParams
 from jaxrl_hb.agents.dqn import DQNHParams
 
-# Each algorithm with the env it trains on.
 # How DQN lanes share a computation (compose_dqn.lanes_unrolled): auto picks per backend.
 LANE_BATCHING = ("auto", "vmap", "unroll")
+# Each algorithm with the env it trains on.
 ENV_OF = {"ddpg": "hopper", "dqn": "breakout"}
 ALGOS = tuple(ENV_OF)
 ENVS = tuple(ENV_OF.values())

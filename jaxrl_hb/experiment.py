@@ -93,9 +93,10 @@ def resumable(out: str, argv: list[str]) -> bool:
 def finished(out: str) -> bool:
     """Whether the run in `out` trained to its config's total_steps and wrote eval.json."""
     from jaxrl_hb import rundir
+    from jaxrl_hb.aggregate import SUMMARY_FILE
 
     path = os.path.join(out, rundir.EVAL_FILE)
-    if not (os.path.isfile(path) and os.path.isfile(os.path.join(out, "summary.csv"))):
+    if not (os.path.isfile(path) and os.path.isfile(os.path.join(out, SUMMARY_FILE))):
         return False
     with open(path) as f:
         evaluated = json.load(f).get("env_steps", 0)
@@ -108,6 +109,7 @@ def run_experiment(folder: str, budget: str, out: str, figures_dir: str, force=F
     Returns the training CLI's exit status (0: done; the figures are then in place).
     """
     from jaxrl_hb import run, rundir
+    from jaxrl_hb.aggregate import SUMMARY_FILE
 
     spec = load_spec(folder)
     if budget not in BUDGETS:
@@ -129,9 +131,7 @@ def run_experiment(folder: str, budget: str, out: str, figures_dir: str, force=F
         shutil.copy(
             os.path.join(out, "plots", source), os.path.join(figures_dir, f"{budget}_{name}")
         )
-    shutil.copy(
-        os.path.join(out, "summary.csv"), os.path.join(figures_dir, f"{budget}_summary.csv")
-    )
+    shutil.copy(os.path.join(out, SUMMARY_FILE), os.path.join(figures_dir, f"{budget}_summary.csv"))
     return 0
 
 

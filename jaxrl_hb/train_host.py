@@ -54,9 +54,9 @@ def lane_map(fn: Callable, num_lanes: int, unrolled: bool) -> Callable:
 
     `unrolled=False`: `jax.vmap(fn)`. `unrolled=True`: fn traced once per lane on that
     lane's slices, outputs stacked. Why both: a vmapped convolution (batched kernels)
-    lowers to a grouped convolution, which XLA CPU runs ~2.5x slower than the same lanes
-    as separate convolutions (benchmarks/lane_batching.py), while accelerators run the grouped
-    one well and compile it faster. A single lane is never vmapped.
+    lowers to a grouped convolution, which XLA CPU runs 1.6-1.9x slower than the same
+    lanes as separate convolutions (benchmarks/cnn_update.py), while accelerators run
+    the grouped one well and compile it faster. A single lane is never vmapped.
     """
     if num_lanes > 1 and not unrolled:
         return jax.vmap(fn)

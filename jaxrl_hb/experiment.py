@@ -129,7 +129,8 @@ def run_experiment(folder: str, budget: str, out: str, figures_dir: str, force=F
     os.makedirs(figures_dir, exist_ok=True)
     for source, name in FIGURES.items():
         shutil.copy(
-            os.path.join(out, "plots", source), os.path.join(figures_dir, f"{budget}_{name}")
+            os.path.join(out, rundir.PLOTS_DIR, source),
+            os.path.join(figures_dir, f"{budget}_{name}"),
         )
     shutil.copy(os.path.join(out, SUMMARY_FILE), os.path.join(figures_dir, f"{budget}_summary.csv"))
     return 0

@@ -1,9 +1,31 @@
 """Flax modules: MLP actor and critic for continuous control, Q-networks for DQN."""
 
+import functools
+import math
 from collections.abc import Sequence
 
 import flax.linen as nn
+import jax
 import jax.numpy as jnp
+
+# The truncation point of lecun_normal's truncated normal and its std on [-2, 2].
+_TRUNCATION, _TRUNCATED_STD = 2.0, 0.87962566103423978
+
+
+def lecun_normal_1d(key, shape, dtype=jnp.float32):
+    """Flax's default kernel init (lecun_normal), drawn as one flat vector and reshaped.
+
+    Same values up to float rounding (JAX draws random bits flat anyway). Why: XLA CPU
+    compiles the truncated-normal sampler of a 4-D conv kernel about 4x slower than a
+    1-D one (1.8 s against 0.4 s per kernel, measured), which made the Nature CNN's
+    `init` the slowest compile of a short DQN run.
+    """
+    fan_in = math.prod(shape[:-1])  # [..., in, out]: kernel window x input features
+    std = math.sqrt(1.0 / fan_in) / _TRUNCATED_STD
+    flat = jax.random.truncated_normal(
+        key, -_TRUNCATION, _TRUNCATION, (math.prod(shape),), dtype
+    )
+    return (flat * std).reshape(shape)
 
 
 class MLP(nn.Module):
@@ -63,9 +85,10 @@ class NatureQNetwork(nn.Module):
     @nn.compact
     def __call__(self, obs):
         x = jnp.moveaxis(obs.astype(jnp.float32) / 255.0, -3, -1)  # NCHW -> NHWC
-        x = nn.relu(nn.Conv(32, (8, 8), strides=(4, 4), padding="VALID")(x))
-        x = nn.relu(nn.Conv(64, (4, 4), strides=(2, 2), padding="VALID")(x))
-        x = nn.relu(nn.Conv(64, (3, 3), strides=(1, 1), padding="VALID")(x))
+        conv = functools.partial(nn.Conv, padding="VALID", kernel_init=lecun_normal_1d)
+        x = nn.relu(conv(32, (8, 8), strides=(4, 4))(x))
+        x = nn.relu(conv(64, (4, 4), strides=(2, 2))(x))
+        x = nn.relu(conv(64, (3, 3), strides=(1, 1))(x))
         x = x.reshape(x.shape[:-3] + (-1,))
         x = nn.relu(nn.Dense(512)(x))
         return nn.Dense(self.num_actions)(x)

@@ -1,5 +1,6 @@
 """DQN pieces and the whole loop on a chain MDP with exact Q-values."""
 
+import flax.linen as nn
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -8,7 +9,7 @@ import pytest
 from jaxrl_hb.agents.dqn import DQNHParams, epsilon_at, make_dqn
 from jaxrl_hb.buffers import make_uniform_buffer
 from jaxrl_hb.envs.probe import ChainProbe
-from jaxrl_hb.networks import MLPQNetwork, NatureQNetwork
+from jaxrl_hb.networks import MLPQNetwork, NatureQNetwork, lecun_normal_1d
 from jaxrl_hb.train import make_train
 from jaxrl_hb.types import Transition
 
@@ -37,6 +38,15 @@ def test_epsilon_falls_linearly_then_stays():
     np.testing.assert_allclose(
         jax.vmap(lambda s: epsilon_at(hp, s))(steps), [1, 0.55, 0.1, 0.1], rtol=1e-6
     )
+
+
+@pytest.mark.parametrize("shape", [(8, 8, 4, 32), (3, 3, 64, 64), (3136, 512)])
+def test_flat_kernel_init_draws_flax_lecun_normal(shape):
+    key = jax.random.key(7)
+    ours = lecun_normal_1d(key, shape)
+    assert ours.shape == shape
+    np.testing.assert_allclose(ours, nn.initializers.lecun_normal()(key, shape), rtol=1e-6)
+    assert abs(float(ours.std()) - (1.0 / np.prod(shape[:-1])) ** 0.5) < 0.05 * float(ours.std())
 
 
 def test_nature_network_shapes_and_parameter_count():

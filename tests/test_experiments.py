@@ -62,7 +62,17 @@ def test_every_budget_is_a_valid_sweep(folder, budget, tmp_path):
         assert sorted({getattr(lane, name) for lane in grid}) == sorted(swept)
 
 
-@pytest.mark.parametrize("folder", FOLDERS, ids=os.path.basename)
+def _smoke_params():
+    """The folders, the two DDPG ones on one xdist worker in turn: their smoke sweeps
+    have the same shapes (4 lanes, memory 1000), so the second loads the first's
+    compiled programs from the session's compilation cache (measured: 25 s, not 104 s)."""
+    for folder in FOLDERS:
+        ddpg = load_spec(folder)["algo"] == "ddpg"
+        marks = [pytest.mark.xdist_group("ddpg_smoke")] if ddpg else []
+        yield pytest.param(folder, marks=marks, id=os.path.basename(folder))
+
+
+@pytest.mark.parametrize("folder", _smoke_params())
 def test_smoke_budget_writes_figures_and_summary(folder, tmp_path, capsys):
     spec, figures, run = load_spec(folder), tmp_path / "figures", tmp_path / "run"
     code = main(folder, ["--out", str(run), "--figures-dir", str(figures)])

@@ -2,7 +2,7 @@
 
 import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import flax.linen as nn
 import jax
@@ -22,9 +22,7 @@ def lecun_normal_1d(key, shape, dtype=jnp.float32):
     """
     fan_in = math.prod(shape[:-1])  # [..., in, out]: kernel window x input features
     std = math.sqrt(1.0 / fan_in) / _TRUNCATED_STD
-    flat = jax.random.truncated_normal(
-        key, -_TRUNCATION, _TRUNCATION, (math.prod(shape),), dtype
-    )
+    flat = jax.random.truncated_normal(key, -_TRUNCATION, _TRUNCATION, (math.prod(shape),), dtype)
     return (flat * std).reshape(shape)
 
 
@@ -81,11 +79,12 @@ class NatureQNetwork(nn.Module):
     """
 
     num_actions: int
+    conv_kernel_init: Callable = lecun_normal_1d  # flax's lecun_normal, compiled faster
 
     @nn.compact
     def __call__(self, obs):
         x = jnp.moveaxis(obs.astype(jnp.float32) / 255.0, -3, -1)  # NCHW -> NHWC
-        conv = functools.partial(nn.Conv, padding="VALID", kernel_init=lecun_normal_1d)
+        conv = functools.partial(nn.Conv, padding="VALID", kernel_init=self.conv_kernel_init)
         x = nn.relu(conv(32, (8, 8), strides=(4, 4))(x))
         x = nn.relu(conv(64, (4, 4), strides=(2, 2))(x))
         x = nn.relu(conv(64, (3, 3), strides=(1, 1))(x))

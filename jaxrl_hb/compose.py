@@ -149,6 +149,7 @@ def build_policy_agent(config: RunConfig) -> Agent:
         config.critic_hidden,
         config.critic_layer_norm,
         num_critics=2 if config.twin_critics else 1,
+        policy_delay=config.policy_delay,
     )
 
 
@@ -199,14 +200,25 @@ def build_runtime(config: RunConfig, lanes: list[RunConfig]) -> Runtime:
     parts = build(config)
     # Every state leaf, hparam and key has a leading [lanes] axis: one sharding fits all.
     sharding = lane_sharding(len(lanes))
-    return Runtime(
-        init=jax.jit(jax.vmap(parts.trainer.init), in_shardings=sharding, out_shardings=sharding),
-        run_chunk=jax.jit(
-            jax.vmap(parts.trainer.run_chunk),
+    chunk_fns = {
+        learn: jax.jit(
+            jax.vmap(lambda s, hp, learn=learn: parts.trainer.run_chunk(s, hp, learn)),
             donate_argnums=0,
             in_shardings=sharding,
             out_shardings=sharding,
-        ),
+        )
+        for learn in (False, True)
+    }
+    first_update_step = min(lane.learning_starts for lane in lanes)
+
+    def run_chunk(state, hparams):
+        # Warm-up chunks (no lane reaches learning_starts in them) compile without updates.
+        chunk_end = int(jax.device_get(state.env_steps).max()) + config.env_steps_per_chunk
+        return chunk_fns[chunk_end >= first_update_step](state, hparams)
+
+    return Runtime(
+        init=jax.jit(jax.vmap(parts.trainer.init), in_shardings=sharding, out_shardings=sharding),
+        run_chunk=run_chunk,
         policy=hopper_policy(parts.agent, parts.evaluate, config, sharding),
         reattach=lambda state: state,
         close=lambda: None,

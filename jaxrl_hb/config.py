@@ -33,7 +33,6 @@ SWEEPABLE_OF = {
         "learning_starts",
         "memory_size",
         "target_noise",
-        "policy_delay",
     ),
     "dqn": (
         "gamma",
@@ -384,7 +383,6 @@ def to_hparams(config: RunConfig) -> DDPGHParams | DQNHParams:
         memory_size=jnp.int32(config.memory_size),
         target_noise=jnp.float32(config.target_noise),
         target_noise_clip=jnp.float32(config.target_noise_clip),
-        policy_delay=jnp.int32(config.policy_delay),
     )
 
 

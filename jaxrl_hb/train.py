@@ -46,7 +46,9 @@ class ChunkMetrics:
 
 class Trainer(NamedTuple):
     init: Callable[[chex.PRNGKey, PyTree], TrainState]
-    run_chunk: Callable[[TrainState, PyTree], tuple[TrainState, ChunkMetrics]]
+    # run_chunk(state, hparams, learn=True): learn (static) False compiles a warm-up chunk
+    # with no updates, valid while no env step of the chunk reaches learning_starts.
+    run_chunk: Callable[..., tuple[TrainState, ChunkMetrics]]
 
 
 def zero_unlearned(values: chex.Array, learned: chex.Array) -> chex.Array:
@@ -82,22 +84,39 @@ def make_train(
             env_steps=jnp.zeros((), jnp.int32),
         )
 
+    # Updates go in blocks of the agent's block_size when they tile a step's updates: a
+    # block computes only what it keeps (DDPG: the actor's step once per policy_delay).
+    block = agent.block_size if agent.update_block is not None else 1
+    if updates_per_step % block:
+        block = 1
+
     def learn(agent_state, buffer_state, key, hparams):
-        def one_update(agent_state, update_key):
+        def sample(update_key):
             sample_key, agent_key = jax.random.split(update_key)
-            batch = buffer.sample(buffer_state, sample_key)
+            return buffer.sample(buffer_state, sample_key), agent_key
+
+        def one_update(agent_state, update_key):
+            batch, agent_key = sample(update_key)
             return agent.update(agent_state, batch, hparams, agent_key)
 
-        agent_state, metrics = jax.lax.scan(
-            one_update, agent_state, jax.random.split(key, updates_per_step)
-        )
+        def one_block(agent_state, block_keys):
+            batches, agent_keys = jax.vmap(sample)(block_keys)
+            return agent.update_block(agent_state, batches, hparams, agent_keys)
+
+        # The same per-update keys either way, so both paths see the same batches.
+        keys = jax.random.split(key, updates_per_step)
+        if block == 1:
+            agent_state, metrics = jax.lax.scan(one_update, agent_state, keys)
+        else:
+            keys = keys.reshape(updates_per_step // block, block)
+            agent_state, metrics = jax.lax.scan(one_block, agent_state, keys)
         return agent_state, jax.tree.map(jnp.mean, metrics)
 
     def skip_learning(agent_state, buffer_state, key, hparams):
         nan = jnp.full((), jnp.nan, jnp.float32)
         return agent_state, {name: nan for name in agent.metric_names}
 
-    def env_step(state: TrainState, hparams):
+    def env_step(state: TrainState, hparams, may_learn: bool):
         key, act_key, learn_key = jax.random.split(state.key, 3)
         action = agent.act(state.agent, state.env.obs, act_key, hparams, state.env_steps)
         env_state = env.step(state.env, action)
@@ -111,9 +130,13 @@ def make_train(
         buffer_state = buffer.add(state.buffer, transition)
         env_steps = state.env_steps + env.num_envs
         learning = env_steps >= hparams.learning_starts
-        agent_state, metrics = jax.lax.cond(
-            learning, learn, skip_learning, state.agent, buffer_state, learn_key, hparams
-        )
+        if may_learn:
+            agent_state, metrics = jax.lax.cond(
+                learning, learn, skip_learning, state.agent, buffer_state, learn_key, hparams
+            )
+        else:  # a warm-up chunk: compiled without the updates a cond would still compute
+            learning = jnp.zeros_like(learning)
+            agent_state, metrics = skip_learning(state.agent, buffer_state, learn_key, hparams)
         new_state = TrainState(
             agent=agent_state, env=env_state, buffer=buffer_state, key=key, env_steps=env_steps
         )
@@ -121,9 +144,11 @@ def make_train(
         step_out = (done, env_state.finished_return, env_state.finished_length, learning, metrics)
         return new_state, step_out
 
-    def run_chunk(state: TrainState, hparams: PyTree) -> tuple[TrainState, ChunkMetrics]:
+    def run_chunk(
+        state: TrainState, hparams: PyTree, learn: bool = True
+    ) -> tuple[TrainState, ChunkMetrics]:
         state, (done, returns, lengths, learning, metrics) = jax.lax.scan(
-            lambda s, _: env_step(s, hparams), state, None, length=steps_per_chunk
+            lambda s, _: env_step(s, hparams, learn), state, None, length=steps_per_chunk
         )
         done_f = done.astype(jnp.float32)  # [steps, envs]
         learned = learning.astype(jnp.float32)  # [steps]

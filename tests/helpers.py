@@ -8,7 +8,7 @@ from jaxrl_hb.compose import example_transition
 from jaxrl_hb.envs.probe import ConstantRewardProbe
 from jaxrl_hb.train import make_train
 
-INT_FIELDS = ("learning_starts", "memory_size", "policy_delay")
+INT_FIELDS = ("learning_starts", "memory_size")
 
 # A DDPG CLI run that compiles and trains in well under a minute: 5 chunks of 20 steps.
 TINY = [
@@ -50,17 +50,11 @@ def probe_hparams(**overrides) -> DDPGHParams:
         memory_size=2048,
         target_noise=0.0,
         target_noise_clip=0.5,
-        policy_delay=1,
     )
     values.update(overrides)
     return DDPGHParams(
         **{
-            k: jnp.asarray(
-                v,
-                jnp.int32
-                if k in ("learning_starts", "memory_size", "policy_delay")
-                else jnp.float32,
-            )
+            k: jnp.asarray(v, jnp.int32 if k in INT_FIELDS else jnp.float32)
             for k, v in values.items()
         }
     )
@@ -74,9 +68,17 @@ def probe_trainer(
     memory=2048,
     batch=32,
     num_critics=1,
+    policy_delay=1,
 ):
     env = ConstantRewardProbe(num_envs=num_envs, penalty=penalty)
-    agent = make_ddpg(env.obs_dim, env.action_dim, (32,), (32, 32), num_critics=num_critics)
+    agent = make_ddpg(
+        env.obs_dim,
+        env.action_dim,
+        (32,),
+        (32, 32),
+        num_critics=num_critics,
+        policy_delay=policy_delay,
+    )
     buffer = make_uniform_buffer(
         memory, batch, num_envs, example_transition(env.obs_dim, env.action_dim)
     )

@@ -79,16 +79,16 @@ def test_random_actions_before_learning_starts_then_policy_plus_noise():
 def test_twin_critics_with_smoothing_also_reach_r_over_one_minus_gamma():
     from helpers import probe_trainer as make
 
-    env, agent, trainer = make(penalty=0.0, num_critics=2)
-    hparams = probe_hparams(target_noise=0.2, policy_delay=2)
+    env, agent, trainer = make(penalty=0.0, num_critics=2, policy_delay=2)
+    hparams = probe_hparams(target_noise=0.2)
     state, metrics = _train(trainer, hparams, chunks=30)
     assert jax.tree.leaves(state.agent.critic_params)[0].shape[0] == 2
     np.testing.assert_allclose(float(metrics.agent["q_mean"]), 10.0, rtol=0.05)
 
 
 def test_policy_delay_moves_actor_and_targets_every_second_update():
-    env, agent, trainer = probe_trainer(num_critics=2)
-    hparams = probe_hparams(policy_delay=2)
+    env, agent, trainer = probe_trainer(num_critics=2, policy_delay=2)
+    hparams = probe_hparams()
     state = agent.init(jax.random.key(0), hparams)
     batch = Transition(
         obs=jax.random.normal(jax.random.key(1), (32, env.obs_dim)),
@@ -112,3 +112,57 @@ def test_policy_delay_moves_actor_and_targets_every_second_update():
     assert same(one.target_critic_params, state.target_critic_params)
     assert not same(two.actor_params, one.actor_params)
     assert not same(two.target_critic_params, one.target_critic_params)
+
+
+def test_update_block_equals_select_based_updates_with_the_actor_computed_once():
+    """update_block (policy_delay critic steps, then one actor step) gives the parameters of
+    policy_delay calls of the reference `update`, for the same batches and keys."""
+    env, agent, _ = probe_trainer(num_critics=2, policy_delay=2)
+    hparams = probe_hparams(target_noise=0.2)
+    state = agent.init(jax.random.key(0), hparams)
+    keys = jax.random.split(jax.random.key(7), 4)
+    batches = Transition(
+        obs=jax.random.normal(keys[0], (2, 32, env.obs_dim)),
+        action=jax.random.uniform(keys[1], (2, 32, 1), minval=-1.0, maxval=1.0),
+        reward=jax.random.normal(keys[2], (2, 32)),
+        next_obs=jax.random.normal(keys[3], (2, 32, env.obs_dim)),
+        terminated=jnp.array([[False] * 31 + [True]] * 2),
+    )
+    update_keys = jax.random.split(jax.random.key(8), 2)
+    update = jax.jit(agent.update)
+    reference = state
+    for i in range(2):
+        reference, _ = update(reference, jax.tree.map(lambda x, i=i: x[i], batches), hparams,
+                              update_keys[i])
+    blocked, metrics = jax.jit(agent.update_block)(state, batches, hparams, update_keys)
+    assert int(blocked.updates) == int(reference.updates) == 2
+    for got, want in zip(jax.tree.leaves(blocked), jax.tree.leaves(reference), strict=True):
+        np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-7)
+    assert set(metrics) == set(agent.metric_names)
+
+
+def test_update_block_skips_the_discarded_actor_gradient():
+    """The compiled block does one actor backward pass, not policy_delay of them: it costs
+    fewer FLOPs than policy_delay reference updates (XLA's own cost analysis)."""
+    env, agent, _ = probe_trainer(num_critics=2, policy_delay=2)
+    hparams = probe_hparams()
+    state = agent.init(jax.random.key(0), hparams)
+    batch = Transition(
+        obs=jnp.zeros((2, 32, env.obs_dim)),
+        action=jnp.zeros((2, 32, 1)),
+        reward=jnp.zeros((2, 32)),
+        next_obs=jnp.zeros((2, 32, env.obs_dim)),
+        terminated=jnp.zeros((2, 32), bool),
+    )
+    keys = jax.random.split(jax.random.key(1), 2)
+
+    def two_updates(state, batches, hparams, keys):
+        for i in range(2):
+            state, _ = agent.update(state, jax.tree.map(lambda x, i=i: x[i], batches), hparams,
+                                    keys[i])
+        return state
+
+    def flops(fn):
+        return jax.jit(fn).lower(state, batch, hparams, keys).compile().cost_analysis()["flops"]
+
+    assert flops(agent.update_block) < 0.9 * flops(two_updates)

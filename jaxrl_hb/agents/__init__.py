@@ -13,6 +13,11 @@ class Agent(NamedTuple):
     update(agent_state, batch (Transition, leaves [batch, ...]), hparams, key)
         -> (agent_state, metrics: dict of scalars)
     exploration(hparams, env_step) -> scalar, logged as "epsilon" (None: nothing logged)
+    update_block(agent_state, batches (leaves [block_size, batch, ...]), hparams,
+        keys [block_size]) -> (agent_state, metrics): block_size updates in a row, equal
+        to as many `update` calls when agent_state's update count is a multiple of
+        block_size, but free to skip work that `update` computes and discards
+        (None: the loop calls `update` one by one)
     """
 
     init: Callable
@@ -21,3 +26,5 @@ class Agent(NamedTuple):
     update: Callable
     metric_names: tuple[str, ...]
     exploration: Callable | None = None
+    update_block: Callable | None = None
+    block_size: int = 1

@@ -36,7 +36,6 @@ class DDPGHParams:
     memory_size: chex.Array  # live replay capacity (<= the allocation); read by the loop
     target_noise: chex.Array  # std of the noise on target actions (0: plain DDPG)
     target_noise_clip: chex.Array  # that noise is clipped to +-this
-    policy_delay: chex.Array  # int: actor and targets move every N-th critic update
 
 
 @struct.dataclass
@@ -91,8 +90,13 @@ def make_ddpg(
     action_low: float = -1.0,
     action_high: float = 1.0,
     num_critics: int = 1,
+    policy_delay: int = 1,
 ) -> Agent:
-    """Build DDPG's pure functions for the given (static) network shapes."""
+    """Build DDPG's pure functions for the given (static) network shapes.
+
+    policy_delay is static because it shapes the computation: `update_block` runs
+    policy_delay critic steps and one actor step, so no actor gradient is thrown away.
+    """
     actor = Actor(tuple(actor_hidden), action_dim, action_low, action_high)
     critic = Critic(tuple(critic_hidden), critic_layer_norm)
 
@@ -128,10 +132,10 @@ def make_ddpg(
         policy_action = jnp.clip(greedy(state, obs) + noise, action_low, action_high)
         return jnp.where(env_step < hparams.learning_starts, random_action, policy_action)
 
-    def update(state: DDPGState, batch: Transition, hparams: DDPGHParams, key: chex.PRNGKey):
-        """One critic step (and, every policy_delay-th call, actor and target steps).
+    def critic_step(state: DDPGState, batch: Transition, hparams: DDPGHParams, key):
+        """One critic step on `batch`; key drives the target-policy smoothing noise.
 
-        key drives the target-policy smoothing noise.
+        Returns (critic_params, critic_opt_state, critic_loss, q [batch] of critic 0).
         """
         next_action = actor.apply(state.target_actor_params, batch.next_obs)
         eps = hparams.target_noise * jax.random.normal(key, next_action.shape)
@@ -141,7 +145,6 @@ def make_ddpg(
             ensemble_q(critic, state.target_critic_params, batch.next_obs, next_action), axis=0
         )
         target_q = jax.lax.stop_gradient(td_target(batch, next_q, hparams.gamma))
-
         (c_loss, q), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(
             state.critic_params, critic, target_q, batch
         )
@@ -149,39 +152,81 @@ def make_ddpg(
         critic_params = optax.apply_updates(
             state.critic_params, apply_lr(c_updates, hparams.critic_lr)
         )
+        return critic_params, critic_opt_state, c_loss, q
 
+    def actor_step(state: DDPGState, obs: chex.Array, hparams: DDPGHParams):
+        """One actor step against critic 0 of `state` (already updated) on obs [batch, obs_dim].
+
+        Returns (actor_params, actor_opt_state, actor_loss).
+        """
         a_loss, a_grads = jax.value_and_grad(actor_loss)(
-            state.actor_params, actor, critic, critic_params, batch.obs
+            state.actor_params, actor, critic, state.critic_params, obs
         )
-        a_updates, new_actor_opt_state = _adam.update(a_grads, state.actor_opt_state)
-        new_actor_params = optax.apply_updates(
+        a_updates, actor_opt_state = _adam.update(a_grads, state.actor_opt_state)
+        actor_params = optax.apply_updates(
             state.actor_params, apply_lr(a_updates, hparams.actor_lr)
         )
-        # Delayed policy updates: the actor and both targets move on every N-th update.
-        move = (state.updates + 1) % hparams.policy_delay == 0
-        actor_params = select_tree(move, new_actor_params, state.actor_params)
-        actor_opt_state = select_tree(move, new_actor_opt_state, state.actor_opt_state)
-        target_actor = select_tree(
-            move,
-            soft_update(state.target_actor_params, actor_params, hparams.tau),
-            state.target_actor_params,
+        return actor_params, actor_opt_state, a_loss
+
+    def with_targets_moved(state: DDPGState, hparams: DDPGHParams) -> DDPGState:
+        return state.replace(
+            target_actor_params=soft_update(
+                state.target_actor_params, state.actor_params, hparams.tau
+            ),
+            target_critic_params=soft_update(
+                state.target_critic_params, state.critic_params, hparams.tau
+            ),
         )
-        target_critic = select_tree(
-            move,
-            soft_update(state.target_critic_params, critic_params, hparams.tau),
-            state.target_critic_params,
+
+    def update(state: DDPGState, batch: Transition, hparams: DDPGHParams, key: chex.PRNGKey):
+        """One critic step and, on every policy_delay-th call, actor and target steps.
+
+        The reference semantics of one update. The actor's step is computed on every
+        call and kept by a select (a branch under vmap is a select anyway), so the
+        training loop uses `update_block` instead, which computes it only where kept.
+        """
+        critic_params, critic_opt_state, c_loss, q = critic_step(state, batch, hparams, key)
+        stepped = state.replace(critic_params=critic_params, critic_opt_state=critic_opt_state)
+        actor_params, actor_opt_state, a_loss = actor_step(stepped, batch.obs, hparams)
+        moved = with_targets_moved(
+            stepped.replace(actor_params=actor_params, actor_opt_state=actor_opt_state), hparams
         )
-        new_state = DDPGState(
-            actor_params=actor_params,
-            critic_params=critic_params,
-            target_actor_params=target_actor,
-            target_critic_params=target_critic,
-            actor_opt_state=actor_opt_state,
-            critic_opt_state=critic_opt_state,
-            updates=state.updates + 1,
-        )
+        move = (state.updates + 1) % policy_delay == 0
+        new_state = select_tree(move, moved, stepped).replace(updates=state.updates + 1)
         metrics = {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": jnp.mean(q)}
         return new_state, metrics
+
+    def update_block(state: DDPGState, batches: Transition, hparams: DDPGHParams, keys):
+        """`policy_delay` updates in a row: that many critic steps, then one actor and target
+        step; equal to as many `update` calls when state.updates % policy_delay == 0.
+
+        batches: Transition with leaves [policy_delay, batch, ...]; keys [policy_delay].
+        Metrics: critic loss and Q averaged over the block's critic steps, the actor loss of
+        its one actor step.
+        """
+        losses, q_means = [], []
+        for i in range(policy_delay):  # unrolled: policy_delay is small and static
+            batch = jax.tree.map(lambda x, i=i: x[i], batches)
+            critic_params, critic_opt_state, c_loss, q = critic_step(
+                state, batch, hparams, keys[i]
+            )
+            state = state.replace(
+                critic_params=critic_params,
+                critic_opt_state=critic_opt_state,
+                updates=state.updates + 1,
+            )
+            losses.append(c_loss)
+            q_means.append(jnp.mean(q))
+        actor_params, actor_opt_state, a_loss = actor_step(state, batch.obs, hparams)
+        state = with_targets_moved(
+            state.replace(actor_params=actor_params, actor_opt_state=actor_opt_state), hparams
+        )
+        metrics = {
+            "critic_loss": jnp.mean(jnp.stack(losses)),
+            "actor_loss": a_loss,
+            "q_mean": jnp.mean(jnp.stack(q_means)),
+        }
+        return state, metrics
 
     return Agent(
         init=init,
@@ -189,4 +234,6 @@ def make_ddpg(
         greedy=greedy,
         update=update,
         metric_names=("critic_loss", "actor_loss", "q_mean"),
+        update_block=update_block,
+        block_size=policy_delay,
     )

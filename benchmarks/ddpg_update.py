@@ -1,0 +1,135 @@
+"""DDPG/TD3 gradient updates per second on CPU: the block update against the reference.
+
+For each variant (a preset plus flags), the agent of `compose.build_policy_agent` runs
+`--updates` updates inside one jitted `lax.scan` on random Hopper-shaped batches, two ways:
+  select: `agent.update` one by one (the actor's step computed on every update and kept
+          by a select on every policy_delay-th; what the loop did before blocks),
+  block:  `agent.update_block` (policy_delay critic steps, then one actor step).
+Repeats are interleaved over variants and ways; medians reported with the ratio.
+
+    python benchmarks/ddpg_update.py [--updates 256] [--repeats 3]
+        [--variants default,default:batch_size=100,...]
+"""
+
+import argparse
+import os
+import statistics
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+
+from benchmarks.common import hardware, write_result  # noqa: E402
+from jaxrl_hb.compose import build_policy_agent  # noqa: E402
+from jaxrl_hb.config import from_preset, to_hparams, validate  # noqa: E402
+from jaxrl_hb.envs.hopper import HopperMJX  # noqa: E402
+from jaxrl_hb.types import Transition  # noqa: E402
+
+DEFAULT_VARIANTS = "default,default:batch_size=128,default:batch_size=100,paper"
+
+
+def parse_variant(spec: str):
+    """'preset:field=value;field=value' -> validated RunConfig."""
+    preset, _, rest = spec.partition(":")
+    overrides = {}
+    for item in filter(None, rest.split(";")):
+        name, value = item.split("=")
+        current = getattr(from_preset(preset), name)
+        if isinstance(current, tuple):
+            overrides[name] = tuple(int(v) for v in value.split(","))
+        elif isinstance(current, bool):
+            overrides[name] = value.lower() in ("1", "true")
+        else:
+            overrides[name] = type(current)(value)
+    return validate(from_preset(preset, **overrides))
+
+
+def random_batches(num_updates: int, batch: int) -> Transition:
+    """Transition with leaves [updates, batch, ...] in Hopper's shapes."""
+    keys = jax.random.split(jax.random.key(0), 4)
+    obs, act = HopperMJX.obs_dim, HopperMJX.action_dim
+    return Transition(
+        obs=jax.random.normal(keys[0], (num_updates, batch, obs)),
+        action=jax.random.uniform(keys[1], (num_updates, batch, act), minval=-1, maxval=1),
+        reward=jax.random.normal(keys[2], (num_updates, batch)),
+        next_obs=jax.random.normal(keys[3], (num_updates, batch, obs)),
+        terminated=jnp.zeros((num_updates, batch), bool),
+    )
+
+
+def build(config, num_updates: int, way: str):
+    """call() running num_updates updates of config's agent in one scan, `way` as above."""
+    agent = build_policy_agent(config)
+    hparams = to_hparams(config)
+    state = agent.init(jax.random.key(0), hparams)
+    batches = random_batches(num_updates, config.batch_size)
+    keys = jax.random.split(jax.random.key(1), num_updates)
+    block = agent.block_size
+
+    def scan_select(state, batches, keys):
+        def one(s, x):
+            s, m = agent.update(s, x[0], hparams, x[1])
+            return s, m["critic_loss"]
+
+        return jax.lax.scan(one, state, (batches, keys))
+
+    def scan_block(state, batches, keys):
+        grouped = jax.tree.map(lambda x: x.reshape(-1, block, *x.shape[1:]), (batches, keys))
+
+        def one(s, x):
+            s, m = agent.update_block(s, x[0], hparams, x[1])
+            return s, m["critic_loss"]
+
+        return jax.lax.scan(one, state, grouped)
+
+    fn = jax.jit(scan_select if way == "select" else scan_block)
+    jax.block_until_ready(fn(state, batches, keys))  # compile
+
+    def call():
+        jax.block_until_ready(fn(state, batches, keys))
+
+    return call
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--updates", type=int, default=256)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--variants", default=DEFAULT_VARIANTS)
+    args = parser.parse_args()
+    variants = args.variants.split(",") if "," in args.variants else [args.variants]
+    # Variants use ';' between their fields so ',' can separate variants.
+    configs = {spec: parse_variant(spec) for spec in variants}
+    calls = {
+        (spec, way): build(config, args.updates, way)
+        for spec, config in configs.items()
+        for way in ("select", "block")
+    }
+    rates = {key: [] for key in calls}
+    for _ in range(args.repeats):
+        for key, call in calls.items():
+            start = time.perf_counter()
+            call()
+            rates[key].append(args.updates / (time.perf_counter() - start))
+    print(f"{hardware()}; {args.updates} updates per scan, medians of {args.repeats}")
+    print(f"{'variant':44s} {'select/s':>9s} {'block/s':>9s} {'block/select':>12s}")
+    results = {}
+    for spec in configs:
+        select = statistics.median(rates[(spec, "select")])
+        block = statistics.median(rates[(spec, "block")])
+        print(f"{spec:44s} {select:9.0f} {block:9.0f} {block / select:11.2f}x")
+        results[spec] = {
+            "select_updates_per_s": select,
+            "block_updates_per_s": block,
+            "ratio": block / select,
+            "all_select": rates[(spec, "select")],
+            "all_block": rates[(spec, "block")],
+        }
+    print("written to", write_result("ddpg_update", {"variants": results}))
+
+
+if __name__ == "__main__":
+    main()

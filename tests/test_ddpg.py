@@ -132,8 +132,9 @@ def test_update_block_equals_select_based_updates_with_the_actor_computed_once()
     update = jax.jit(agent.update)
     reference = state
     for i in range(2):
-        reference, _ = update(reference, jax.tree.map(lambda x, i=i: x[i], batches), hparams,
-                              update_keys[i])
+        reference, _ = update(
+            reference, jax.tree.map(lambda x, i=i: x[i], batches), hparams, update_keys[i]
+        )
     blocked, metrics = jax.jit(agent.update_block)(state, batches, hparams, update_keys)
     assert int(blocked.updates) == int(reference.updates) == 2
     for got, want in zip(jax.tree.leaves(blocked), jax.tree.leaves(reference), strict=True):
@@ -158,8 +159,9 @@ def test_update_block_skips_the_discarded_actor_gradient():
 
     def two_updates(state, batches, hparams, keys):
         for i in range(2):
-            state, _ = agent.update(state, jax.tree.map(lambda x, i=i: x[i], batches), hparams,
-                                    keys[i])
+            state, _ = agent.update(
+                state, jax.tree.map(lambda x, i=i: x[i], batches), hparams, keys[i]
+            )
         return state
 
     def flops(fn):

@@ -21,9 +21,13 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from benchmarks.common import write_result  # noqa: E402
-from jaxrl_hb.compose import stack_lanes  # noqa: E402
-from jaxrl_hb.compose_dqn import make_dqn_agent  # noqa: E402
-from jaxrl_hb.config import from_preset, lanes, validate  # noqa: E402
+from jaxrl_hb.algos import ALGOS  # noqa: E402
+from jaxrl_hb.config import (  # noqa: E402
+    from_preset,
+    lanes,
+    stack_lanes,  # noqa: E402
+    validate,
+)
 from jaxrl_hb.train_host import lane_map  # noqa: E402
 from jaxrl_hb.types import Transition  # noqa: E402
 
@@ -47,7 +51,7 @@ def build(num_lanes: int, unrolled: bool):
     """A jitted call doing one update in every lane, with its inputs; returns call()."""
     config = validate(from_preset("default", algo="dqn", seeds=num_lanes))
     lane_configs = lanes(config)
-    agent = make_dqn_agent(config)
+    agent = ALGOS["dqn"].build_agent(config)
     hparams = stack_lanes(lane_configs)
     keys = jax.random.split(jax.random.key(0), num_lanes)
     state = jax.vmap(agent.init)(keys, hparams)

@@ -1,6 +1,6 @@
 """DDPG/TD3 gradient updates per second on CPU: the block update against the reference.
 
-For each variant (a preset plus flags), the agent of `compose.build_policy_agent` runs
+For each variant (a preset plus flags), the agent its registry entry builds runs
 `--updates` updates inside one jitted `lax.scan` on random Hopper-shaped batches, two ways:
   select: `agent.update` one by one (the actor's step computed on every update and kept
           by a select on every policy_delay-th; what the loop did before blocks),
@@ -23,7 +23,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
 from benchmarks.common import hardware, write_result  # noqa: E402
-from jaxrl_hb.compose import build_policy_agent  # noqa: E402
+from jaxrl_hb.algos import ALGOS  # noqa: E402
 from jaxrl_hb.config import from_preset, to_hparams, validate  # noqa: E402
 from jaxrl_hb.envs.hopper import HopperMJX  # noqa: E402
 from jaxrl_hb.types import Transition  # noqa: E402
@@ -62,7 +62,7 @@ def random_batches(num_updates: int, batch: int) -> Transition:
 
 def build(config, num_updates: int, way: str):
     """call() running num_updates updates of config's agent in one scan, `way` as above."""
-    agent = build_policy_agent(config)
+    agent = ALGOS[config.algo].build_agent(config)
     hparams = to_hparams(config)
     state = agent.init(jax.random.key(0), hparams)
     batches = random_batches(num_updates, config.batch_size)

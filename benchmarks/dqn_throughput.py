@@ -25,12 +25,16 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from benchmarks.common import write_result  # noqa: E402
-from jaxrl_hb.agents.dqn import make_dqn  # noqa: E402
-from jaxrl_hb.compose import stack_lanes  # noqa: E402
-from jaxrl_hb.compose_dqn import build_dqn_runtime  # noqa: E402
-from jaxrl_hb.config import from_preset, to_hparams, validate  # noqa: E402
+from jaxrl_hb.algos.dqn import recipe  # noqa: E402
+from jaxrl_hb.algos.dqn.agent import make_dqn  # noqa: E402
+from jaxrl_hb.algos.dqn.networks import NatureQNetwork  # noqa: E402
+from jaxrl_hb.config import (  # noqa: E402
+    from_preset,
+    stack_lanes,  # noqa: E402
+    to_hparams,
+    validate,
+)
 from jaxrl_hb.envs.atari import BreakoutHost  # noqa: E402
-from jaxrl_hb.networks import NatureQNetwork  # noqa: E402
 from jaxrl_hb.types import Transition  # noqa: E402
 
 WARM_STEPS = 2_000  # replay filled before timing; every timed step learns
@@ -39,7 +43,7 @@ WARM_STEPS = 2_000  # replay filled before timing; every timed step learns
 def ours_rate(config, chunks: int, lane_configs=None) -> tuple[callable, callable]:
     """measure() -> agent steps/s per lane of `python -m jaxrl_hb.run`'s runtime; close()."""
     lane_configs = lane_configs or [config]
-    runtime = build_dqn_runtime(config, lane_configs)
+    runtime = recipe.build_runtime(config, lane_configs)
     hparams = stack_lanes(lane_configs)
     state = runtime.init(jax.random.split(jax.random.key(0), len(lane_configs)), hparams)
     while int(state.env_steps[0]) < config.learning_starts + config.env_steps_per_chunk:

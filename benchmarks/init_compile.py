@@ -22,7 +22,8 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
 from benchmarks.common import write_result  # noqa: E402
-from jaxrl_hb.networks import NatureQNetwork, lecun_normal_1d  # noqa: E402
+from jaxrl_hb.algos.dqn.networks import NatureQNetwork
+from jaxrl_hb.networks import lecun_normal_1d  # noqa: E402
 
 KERNEL_INITS = {
     "flax lecun_normal": nn.initializers.lecun_normal(),

@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
-from jaxrl_hb.compose import build  # noqa: E402
+from jaxrl_hb.algos.ddpg.recipe import build  # noqa: E402
 from jaxrl_hb.config import from_preset, to_hparams, validate  # noqa: E402
 from jaxrl_hb.types import Transition  # noqa: E402
 

@@ -14,7 +14,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from jaxrl_hb.types import PyTree
+from jaxrl_hb.types import PyTree, Transition
 
 
 @struct.dataclass
@@ -88,3 +88,14 @@ def buffer_nbytes(max_capacity: int, example: PyTree) -> int:
     """Bytes the buffer's arrays will take, computed before anything is allocated."""
     leaves = jax.tree.leaves(example)
     return sum(max_capacity * int(jnp.size(x)) * jnp.asarray(x).dtype.itemsize for x in leaves)
+
+
+def example_transition(obs_dim: int, action_dim: int) -> Transition:
+    """One float32 transition (no leading axis): the replay layout for MLP agents."""
+    return Transition(
+        obs=jnp.zeros((obs_dim,), jnp.float32),
+        action=jnp.zeros((action_dim,), jnp.float32),
+        reward=jnp.zeros((), jnp.float32),
+        next_obs=jnp.zeros((obs_dim,), jnp.float32),
+        terminated=jnp.zeros((), bool),
+    )

@@ -104,3 +104,10 @@ def restore_agent(directory: str, step: int, agent_like):
     )
     agent = from_storable({"agent": restored["agent"]}, {"agent": agent_like})["agent"]
     return agent, restored["env_steps"]
+
+
+def describe_error(err: Exception) -> str:
+    """One line for an orbax failure ("Type: first line of its message"): orbax raises many
+    exception types, with multi-line messages, for corrupt or mismatched checkpoints."""
+    lines = str(err).strip().splitlines()
+    return f"{type(err).__name__}: {(lines[0] if lines else '')[:200]}"

@@ -8,7 +8,17 @@ import argparse
 import dataclasses
 import sys
 
-from jaxrl_hb.config import ALGOS, SWEEPABLE, ConfigError, RunConfig, from_preset
+from jaxrl_hb.config import (
+    ALGO_NAMES,
+    DEFAULT_ALGO,
+    OWNER,
+    SWEEPABLE,
+    ConfigError,
+    RunConfig,
+    flag,
+    foreign_fields,
+    from_preset,
+)
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -39,19 +49,27 @@ def _value_list(cast):
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(
         prog="python -m jaxrl_hb.run",
-        description="Train DDPG on Hopper (MJX) or DQN on Breakout (ALE) as one jitted "
-        "program. Values not given come from --preset (default, paper) of the --algo; shown "
-        "defaults are the 'default' preset's.",
+        description="Train an algorithm of the registry on its env as one jitted program "
+        f"({', '.join(ALGO_NAMES)}). Values not given come from --preset (default, paper) of "
+        "the --algo; shown defaults are the 'default' preset's. A flag marked [algo only] "
+        "is refused with any other --algo.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    defaults = {algo: from_preset("default", algo=algo) for algo in ALGOS}
+    defaults = {algo: from_preset("default", algo=algo) for algo in ALGO_NAMES}
     for f in dataclasses.fields(RunConfig):
         if f.name == "sweep":  # built from comma lists given to sweepable flags
             continue
-        flag = "--" + f.name.replace("_", "-")
-        values = {algo: getattr(config, f.name) for algo, config in defaults.items()}
-        default = values["ddpg"]
-        if len(set(map(repr, values.values()))) == 1:
+        option = "--" + flag(f.name)
+        owner = OWNER.get(f.name)
+        values = {
+            algo: getattr(config, f.name)
+            for algo, config in defaults.items()
+            if owner in (None, algo)
+        }
+        default = next(iter(values.values()))
+        if owner is not None:
+            help_text = f"[{owner} only] {f.metadata['help']} (default: {default})"
+        elif len(set(map(repr, values.values()))) == 1:
             help_text = f"{f.metadata['help']} (default: {default})"
         else:
             shown = ", ".join(f"{algo} {value}" for algo, value in values.items())
@@ -59,7 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
         if f.name in SWEEPABLE:
             help_text += "; a comma list sweeps it as lanes of one vmap"
             parser.add_argument(
-                flag,
+                option,
                 type=_value_list(type(default)),
                 default=None,
                 metavar="V[,V...]",
@@ -67,12 +85,12 @@ def build_parser() -> argparse.ArgumentParser:
             )
         elif f.type is bool or isinstance(default, bool):
             parser.add_argument(
-                flag, action=argparse.BooleanOptionalAction, default=None, help=help_text
+                option, action=argparse.BooleanOptionalAction, default=None, help=help_text
             )
         elif isinstance(default, tuple):
-            parser.add_argument(flag, type=_widths, default=None, metavar="W,W", help=help_text)
+            parser.add_argument(option, type=_widths, default=None, metavar="W,W", help=help_text)
         else:
-            parser.add_argument(flag, type=type(default), default=None, help=help_text)
+            parser.add_argument(option, type=type(default), default=None, help=help_text)
     parser.add_argument(
         "--resume",
         metavar="DIR",
@@ -97,7 +115,9 @@ def parse_args(argv=None) -> tuple[RunConfig | None, str | None, dict]:
     overrides = {k: v for k, v in args.items() if v is not None}
     for name, value in overrides.items():
         if name in SWEEPABLE and len(value) == 0:
-            raise ConfigError(f"{name.replace('_', '-')} was given no value")
+            raise ConfigError(f"{flag(name)} was given no value")
+    if preset is not None and not preset.strip():
+        raise ConfigError(f"preset={preset!r} is invalid: name a preset (e.g. default, paper)")
     if resume is not None:
         extra = sorted(set(overrides) - {"total_steps"}) + (["preset"] if preset else [])
         if extra:
@@ -108,6 +128,13 @@ def parse_args(argv=None) -> tuple[RunConfig | None, str | None, dict]:
             )
         overrides = {k: v[0] if k in SWEEPABLE else v for k, v in overrides.items()}
         return None, resume, overrides
+    algo = overrides.get("algo", DEFAULT_ALGO)
+    foreign = foreign_fields(algo, overrides)
+    if foreign:
+        name = foreign[0]
+        raise ConfigError(
+            f"--{flag(name)} is a {OWNER[name]} setting: --algo {algo} does not use it"
+        )
     sweep = tuple((k, v) for k, v in overrides.items() if k in SWEEPABLE and len(v) > 1)
     scalars = {k: (v[0] if k in SWEEPABLE else v) for k, v in overrides.items()}
     return from_preset(preset or "default", **scalars, sweep=sweep), None, scalars

@@ -78,7 +78,7 @@ def load_agent(policy, lanes, hparams, run_dir: str, step: int):
     import jax
 
     from jaxrl_hb import checkpoint, rundir
-    from jaxrl_hb.compose import lane_keys
+    from jaxrl_hb.config import lane_keys
 
     train_keys, _ = lane_keys(list(lanes))
     template = jax.jit(jax.vmap(policy.agent.init))(train_keys, hparams)
@@ -87,10 +87,9 @@ def load_agent(policy, lanes, hparams, run_dir: str, step: int):
             os.path.join(run_dir, rundir.CHECKPOINT_DIR), step, template
         )
     except Exception as err:  # orbax raises many types for corrupt or mismatched files
-        first_line = (str(err).strip().splitlines() or [""])[0]
         raise ConfigError(
             f"run_dir={run_dir!r}: checkpoint {step} cannot be read as this config's agent "
-            f"({type(err).__name__}: {first_line[:200]})"
+            f"({checkpoint.describe_error(err)})"
         ) from None
     return agent_state
 
@@ -100,13 +99,14 @@ def evaluate_run(plan: EvalPlan, say=print) -> dict:
     import numpy as np
 
     from jaxrl_hb import rundir
-    from jaxrl_hb.compose import build_policy, lane_keys, stack_lanes
-    from jaxrl_hb.config import allocation, lane_values
+    from jaxrl_hb.algos import ALGOS
+    from jaxrl_hb.config import allocation, lane_keys, stack_lanes
+    from jaxrl_hb.evaluation import eval_result
     from jaxrl_hb.video import write_mp4
 
     config, lanes = plan.config, list(plan.lanes)
     shared = allocation(config)
-    policy = build_policy(shared, lanes)
+    policy = ALGOS[config.algo].build_policy(shared, lanes)
     agent_state = load_agent(policy, lanes, stack_lanes(lanes), plan.run_dir, plan.step)
     _, eval_keys = lane_keys(lanes)
     say(
@@ -114,22 +114,7 @@ def evaluate_run(plan: EvalPlan, say=print) -> dict:
         f"{len(lanes)} lanes..."
     )
     returns, lengths = (np.asarray(x) for x in policy.evaluate(agent_state, eval_keys))
-    result = {
-        "checkpoint_step": plan.step,
-        "episodes": int(config.eval_episodes),
-        "return_mean": float(returns.mean()),
-        "return_std": float(returns.std()),
-        "lanes": [
-            {
-                **lane_values(lane, config),
-                "return_mean": float(r.mean()),
-                "return_std": float(r.std()),
-                "returns": [float(x) for x in r],
-                "lengths": [int(n) for n in n_steps],
-            }
-            for lane, r, n_steps in zip(lanes, returns, lengths, strict=True)
-        ],
-    }
+    result = {"checkpoint_step": plan.step, **eval_result(config, lanes, returns, lengths)}
     os.makedirs(plan.out_dir, exist_ok=True)
     if plan.video_lane is not None:
         lane = plan.video_lane

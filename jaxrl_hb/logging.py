@@ -115,22 +115,34 @@ def format_duration(seconds: float) -> str:
 
 
 class Progress:
-    """Prints `step a/b (p%) | steps/s | updates/s | recent return | ETA` once per chunk.
+    """Prints `step a/b (p%) | steps/s | updates/s | recent return | ETA` every
+    `interval_s` seconds, after the first (compiling) chunk, and at the end (`finish`).
 
-    Rates are over the chunks since the first one, so compilation is not counted.
+    By time, not per chunk: a DQN chunk is 32 agent steps, so a line per chunk would
+    print ~31,000 lines in a 1M-step run. Rates are over the chunks since the first
+    one, so compilation is not counted.
     """
 
     def __init__(
-        self, total_steps: int, label: str, stream=None, window: int = 10, quiet: bool = False
+        self,
+        total_steps: int,
+        label: str,
+        stream=None,
+        window: int = 10,
+        quiet: bool = False,
+        interval_s: float = 10.0,
     ):
         self.quiet = quiet  # other processes of a multi-host run: only process 0 reports
         self.total_steps = total_steps
         self.label = label
         self.stream = stream  # None: whatever sys.stderr is at print time
         self.window = window
+        self.interval_s = interval_s
         self._recent_returns: list[float] = []
         self._start = None  # (time, env_step, updates) after the first (compiling) chunk
         self._updates = 0
+        self._last_print = None  # time of the last progress line
+        self._pending = None  # the newest line not printed yet
 
     def say(self, message: str) -> None:
         if self.quiet:
@@ -138,7 +150,23 @@ class Progress:
         print(f"[{self.label}] {message}", file=self.stream or sys.stderr, flush=True)
 
     def update(self, record: dict) -> str:
+        """Take one chunk's (lane-mean) record; print the line if `interval_s` has passed."""
         now = time.perf_counter()
+        line = self._line(record, now)
+        if self._last_print is None or now - self._last_print >= self.interval_s:
+            self.say(line)
+            self._last_print, self._pending = now, None
+        else:
+            self._pending = line
+        return line
+
+    def finish(self) -> None:
+        """Print the newest line if the interval held it back."""
+        if self._pending is not None:
+            self.say(self._pending)
+            self._pending = None
+
+    def _line(self, record: dict, now: float) -> str:
         self._updates += record["updates"]
         if record["episode_return"] is not None:
             self._recent_returns = (self._recent_returns + [record["episode_return"]])[
@@ -160,9 +188,7 @@ class Progress:
             if self._recent_returns
             else "-"
         )
-        line = (
+        return (
             f"step {step:,}/{self.total_steps:,} ({100 * step / self.total_steps:.0f}%) | "
             f"{rate_text} | return {recent} | ETA {eta_text}"
         )
-        self.say(line)
-        return line

@@ -15,6 +15,7 @@ import time
 
 from jaxrl_hb.cli import parse_args
 from jaxrl_hb.config import ConfigError, RunConfig, allocation, validate, validate_sweep
+from jaxrl_hb.memory import check_memory
 
 EXIT_BAD_INPUT = 2
 EXIT_NON_FINITE = 3
@@ -29,48 +30,6 @@ class Plan:
     resume: bool
     lanes: tuple  # one scalar RunConfig per vmapped lane (a single run is one lane)
     memory: dict  # bytes the run's state will take, by part (`check_memory`)
-
-
-MEMORY_FRACTION = 0.8  # of the memory that holds the run's state (RAM on CPU)
-
-
-def memory_limit() -> tuple[int, str]:
-    """(bytes, what they are) that the run's state may take on the default device."""
-    import jax
-
-    device = jax.devices()[0]
-    stats = device.memory_stats() if device.platform != "cpu" else None
-    if stats and "bytes_limit" in stats:
-        return int(MEMORY_FRACTION * stats["bytes_limit"]), f"{device.device_kind} memory"
-    total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    return int(MEMORY_FRACTION * total), "this machine's RAM"
-
-
-def check_memory(config: RunConfig, num_lanes: int) -> dict[str, int]:
-    """Refuse a run whose replay, agent and env state cannot fit, before allocating any.
-
-    Returns the estimate by part (bytes) for the start-of-run report.
-    """
-    from jaxrl_hb.compose import memory_estimate
-
-    estimate = memory_estimate(allocation(config), num_lanes)
-    needed = sum(estimate.values())
-    limit, where = memory_limit()
-    if needed > limit:
-        shared = allocation(config)
-        # Name the setting behind the largest part: that is the one to lower.
-        culprit = {
-            "replay": f"memory-size={shared.memory_size}",
-            "agent": f"actor-hidden={shared.actor_hidden}, critic-hidden={shared.critic_hidden}",
-            "env": f"num-envs={shared.num_envs}",
-        }[max(estimate, key=estimate.get)]
-        lanes_text = f" for {num_lanes} lanes" if num_lanes > 1 else ""
-        parts = ", ".join(f"{name} {size / 2**30:.2f}" for name, size in estimate.items())
-        raise ConfigError(
-            f"{culprit}: the run needs {needed / 2**30:.1f} GiB{lanes_text} ({parts} GiB), "
-            f"more than {limit / 2**30:.1f} GiB ({MEMORY_FRACTION:.0%} of {where})"
-        )
-    return estimate
 
 
 def prepare(argv=None) -> Plan:
@@ -152,15 +111,13 @@ def restore_or_explain(manager, template, out: str):
     try:
         return checkpoint.restore(manager, template)
     except Exception as err:  # orbax raises many types for corrupt or mismatched files
-        text = str(err).strip()
-        first_line = text.splitlines()[0] if text else ""
         raise ConfigError(
             f"resume={out!r}: checkpoint {manager.latest_step()} cannot be restored "
-            f"into this config ({type(err).__name__}: {first_line[:200]})"
+            f"into this config ({checkpoint.describe_error(err)})"
         ) from None
 
 
-def record_video(policy, host, agent_state, eval_keys, out: str, env_step: int) -> str:
+def record_video(session, env_step: int) -> str:
     """A greedy episode of lane 0 as videos/step_<env_step>.mp4 (by the leader); its path.
 
     The agent state is fetched first (every process takes part), so the leader films
@@ -169,10 +126,10 @@ def record_video(policy, host, agent_state, eval_keys, out: str, env_step: int) 
     from jaxrl_hb import rundir
     from jaxrl_hb.video import write_mp4
 
-    agent_state = host.fetch(agent_state)
-    path = os.path.join(out, rundir.VIDEOS_DIR, f"step_{env_step}.mp4")
-    if host.leader:
-        video = policy.record(agent_state, 0, eval_keys[0])
+    agent_state = session.host.fetch(session.state.agent)
+    path = os.path.join(session.plan.out, rundir.VIDEOS_DIR, f"step_{env_step}.mp4")
+    if session.host.leader:
+        video = session.runtime.policy.record(agent_state, 0, session.eval_keys[0])
         write_mp4(video.frames, path, video.fps)
     return path
 
@@ -185,167 +142,259 @@ def start_distributed(config: RunConfig) -> None:
     distributed.start()
 
 
-def train_run(plan: Plan) -> int:
-    import jax
-    import numpy as np
+@dataclasses.dataclass
+class Session:
+    """An open run: what `open_run` built, `run_chunks` advances and `finish` closes."""
 
+    plan: Plan
+    shared: RunConfig  # the static settings every lane shares (replay at the largest size)
+    label: str
+    host: object  # distributed.Host
+    progress: object  # logging.Progress
+    runtime: object  # algos.base.Runtime
+    hparams: object  # [lanes] leaves
+    eval_keys: object  # [lanes]
+    state: object  # the laned training state
+    manager: object  # orbax CheckpointManager
+    writer: object  # logging.MetricsWriter
+    first_chunk: int
+    start: float  # perf_counter origin of wall_time (earlier legs of a resumed run included)
+
+
+def run_label(config: RunConfig, num_lanes: int) -> str:
+    return f"{config.algo} {config.env} " + (
+        f"seed {config.seed}" if num_lanes == 1 else f"{num_lanes} lanes"
+    )
+
+
+def open_run(plan: Plan) -> Session:
+    """Build the runtime and the state (fresh, or restored from the run's checkpoint), make
+    or reopen the run directory and report the run's shape; nothing has trained yet."""
     from jaxrl_hb import checkpoint, rundir
-    from jaxrl_hb.aggregate import aggregate_run
-    from jaxrl_hb.compose import build_runtime, lane_keys, stack_lanes
-    from jaxrl_hb.config import lane_values
+    from jaxrl_hb.algos import ALGOS
+    from jaxrl_hb.config import lane_keys, stack_lanes
     from jaxrl_hb.distributed import Host
-    from jaxrl_hb.logging import MetricsWriter, Progress, chunk_record, lane_mean, read_jsonl
-    from jaxrl_hb.plots import plot_run
+    from jaxrl_hb.logging import MetricsWriter, Progress
 
-    config, out, lanes = plan.config, plan.out, plan.lanes
-    shared = allocation(config)  # static settings every lane shares
-    label = f"{config.algo} {config.env} " + (
-        f"seed {config.seed}" if len(lanes) == 1 else f"{len(lanes)} lanes"
-    )
+    config, out, lanes = plan.config, plan.out, list(plan.lanes)
+    shared = allocation(config)
+    label = run_label(config, len(lanes))
     host = Host.current()  # one process: leader, fetch = device_get, no barriers
-    progress = Progress(config.total_steps, label, quiet=not host.leader)
-    runtime = build_runtime(shared, list(lanes))
-    # Every lane is one slice of a vmap; a single run is a sweep of one lane.
-    hparams = stack_lanes(list(lanes))
-    train_keys, eval_keys = lane_keys(list(lanes))
-    run_chunk, evaluate = runtime.run_chunk, runtime.policy.evaluate
-    state = runtime.init(train_keys, hparams)
-    first_chunk, elapsed_before = 0, 0.0
-    if plan.resume:
-        # Restore before touching the run directory: a bad checkpoint changes nothing.
-        manager = checkpoint.make_manager(os.path.join(out, rundir.CHECKPOINT_DIR))
-        state = runtime.reattach(restore_or_explain(manager, state, out))
-        step = int(host.fetch(state.env_steps)[0])
-        first_chunk = step // config.env_steps_per_chunk
-        if host.leader:
-            kept = rundir.truncate_metrics(out, step)
-            elapsed_before = kept[-1]["wall_time"] if kept else 0.0
-            rundir.save_config(out, config)  # may carry an extended --total-steps
-    else:
-        host.barrier("every host checked the run directory")  # before the leader fills it
-        if host.leader:
-            rundir.create(out, config)
-        host.barrier("run directory created")
-        manager = checkpoint.make_manager(os.path.join(out, rundir.CHECKPOINT_DIR))
-    memory = plan.memory
-    progress.say(
-        f"run dir {out} | replay {memory['replay'] / 2**20:.1f} MiB "
-        f"({len(lanes)} x {shared.memory_size:,} transitions), agents "
-        f"{memory['agent'] / 2**20:.1f} MiB, envs {memory['env'] / 2**20:.1f} MiB | "
-        f"{runtime.description} | device {jax.devices()[0].platform}"
+    progress = Progress(
+        config.num_chunks * config.env_steps_per_chunk, label, quiet=not host.leader
     )
-    if len(lanes) > 1:
-        for index, lane in enumerate(lanes):
-            progress.say(f"lane {index}: {lane_values(lane, config)}")
-    if plan.resume:
-        progress.say(
-            f"resumed from the checkpoint at env step {first_chunk * config.env_steps_per_chunk:,}"
-        )
-
+    runtime = ALGOS[config.algo].build_runtime(shared, lanes)
+    # Every lane is one slice of a vmap; a single run is a sweep of one lane.
+    hparams = stack_lanes(lanes)
+    train_keys, eval_keys = lane_keys(lanes)
+    try:
+        state = runtime.init(train_keys, hparams)
+        first_chunk, elapsed_before = 0, 0.0
+        if plan.resume:
+            # Restore before touching the run directory: a bad checkpoint changes nothing.
+            manager = checkpoint.make_manager(os.path.join(out, rundir.CHECKPOINT_DIR))
+            state = runtime.reattach(restore_or_explain(manager, state, out))
+            step = int(host.fetch(state.env_steps)[0])
+            first_chunk = step // config.env_steps_per_chunk
+            if host.leader:
+                kept = rundir.truncate_metrics(out, step)
+                elapsed_before = kept[-1]["wall_time"] if kept else 0.0
+                rundir.save_config(out, config)  # may carry an extended --total-steps
+        else:
+            host.barrier("every host checked the run directory")  # before the leader fills it
+            if host.leader:
+                rundir.create(out, config)
+            host.barrier("run directory created")
+            manager = checkpoint.make_manager(os.path.join(out, rundir.CHECKPOINT_DIR))
+    except BaseException:
+        runtime.close()
+        raise
     writer = MetricsWriter(
         os.path.join(out, rundir.METRICS_FILE),
         os.path.join(out, rundir.TENSORBOARD_DIR),
         enabled=host.leader,
     )
-    stop = StopRequest(progress.say)
-    progress.say("compiling the training chunk (first chunk includes compilation)...")
-    start = time.perf_counter() - elapsed_before
-    for chunk_index in range(first_chunk, config.num_chunks):
-        state, metrics = run_chunk(state, hparams)
+    session = Session(
+        plan,
+        shared,
+        label,
+        host,
+        progress,
+        runtime,
+        hparams,
+        eval_keys,
+        state,
+        manager,
+        writer,
+        first_chunk,
+        time.perf_counter() - elapsed_before,
+    )
+    report_start(session)
+    return session
+
+
+def report_start(session: Session) -> None:
+    """The start-of-run lines: directory, memory, runtime, lanes, step rounding, resume."""
+    import jax
+
+    from jaxrl_hb.config import lane_values
+
+    plan, say = session.plan, session.progress.say
+    config, memory, lanes = plan.config, plan.memory, plan.lanes
+    say(
+        f"run dir {plan.out} | replay {memory['replay'] / 2**20:.1f} MiB "
+        f"({len(lanes)} x {session.shared.memory_size:,} transitions), agents "
+        f"{memory['agent'] / 2**20:.1f} MiB, envs {memory['env'] / 2**20:.1f} MiB | "
+        f"{session.runtime.description} | device {jax.devices()[0].platform}"
+    )
+    if len(lanes) > 1:
+        for index, lane in enumerate(lanes):
+            say(f"lane {index}: {lane_values(lane, config)}")
+    chunk = config.env_steps_per_chunk
+    if config.total_steps % chunk:
+        say(
+            f"total-steps {config.total_steps:,} rounded up to whole chunks of {chunk:,} env "
+            f"steps: the run ends at {config.num_chunks * chunk:,}"
+        )
+    if plan.resume:
+        say(f"resumed from the checkpoint at env step {session.first_chunk * chunk:,}")
+
+
+def chunk_records(session: Session, chunk_index: int, metrics) -> list[dict]:
+    """One metrics.jsonl record per lane for the chunk just run, with the periodic greedy
+    eval where it is due."""
+    import jax
+    import numpy as np
+
+    from jaxrl_hb.config import lane_values
+    from jaxrl_hb.logging import chunk_record
+
+    config, lanes = session.plan.config, session.plan.lanes
+    records = [chunk_record(jax.tree.map(lambda x, i=i: x[i], metrics)) for i in range(len(lanes))]
+    if config.eval_every and (chunk_index + 1) % config.eval_every == 0:
+        chunk_keys = jax.vmap(jax.random.fold_in, (0, None))(session.eval_keys, chunk_index)
+        evaluate = session.runtime.policy.evaluate
+        returns, _ = session.host.fetch(evaluate(session.state.agent, chunk_keys))
+        for record, lane_returns in zip(records, returns, strict=True):
+            record["eval_return"] = float(np.mean(lane_returns))
+    wall_time = round(time.perf_counter() - session.start, 3)
+    for index, record in enumerate(records):
+        if len(lanes) > 1:
+            record.update(lane=index, **lane_values(lanes[index], config))
+        record["wall_time"] = wall_time
+    return records
+
+
+def run_chunks(session: Session) -> int | None:
+    """Train chunk by chunk to the end: None when done, EXIT_INTERRUPTED after a signal
+    (checkpoint saved); a non-finite chunk raises NonFiniteError, saving nothing of it."""
+    from jaxrl_hb import checkpoint
+    from jaxrl_hb.logging import lane_mean
+
+    config, out, host = session.plan.config, session.plan.out, session.host
+    stop = StopRequest(session.progress.say)
+    session.progress.say("compiling the training chunk (first chunk includes compilation)...")
+    for chunk_index in range(session.first_chunk, config.num_chunks):
+        session.state, metrics = session.runtime.run_chunk(session.state, session.hparams)
         metrics = host.fetch(metrics)
-        bad = first_non_finite(metrics, state.agent, len(lanes))
+        bad = first_non_finite(metrics, session.state.agent, len(session.plan.lanes))
         if bad is not None:
-            # Nothing of this chunk is saved: the checkpoints on disk are all good ones.
-            manager.wait_until_finished()
-            writer.close()
-            kept = manager.latest_step()
-            runtime.close()
+            session.manager.wait_until_finished()
+            kept = session.manager.latest_step()
             raise NonFiniteError(
                 f"non-finite {bad} in the chunk ending at env step "
                 f"{int(metrics.env_steps[0]):,}; stopped. The last good checkpoint "
                 + (f"(env step {kept:,}) is kept" if kept is not None else "does not exist yet")
                 + f" in {out}; lower the learning rates and start again"
             )
-        records = [
-            chunk_record(jax.tree.map(lambda x, i=i: x[i], metrics)) for i in range(len(lanes))
-        ]
-        if config.eval_every and (chunk_index + 1) % config.eval_every == 0:
-            chunk_keys = jax.vmap(jax.random.fold_in, (0, None))(eval_keys, chunk_index)
-            returns, _ = host.fetch(evaluate(state.agent, chunk_keys))
-            for record, lane_returns in zip(records, returns, strict=True):
-                record["eval_return"] = float(np.mean(lane_returns))
+        records = chunk_records(session, chunk_index, metrics)
         if config.video_every and (chunk_index + 1) % config.video_every == 0:
-            record_video(runtime.policy, host, state.agent, eval_keys, out, records[0]["env_step"])
-        wall_time = round(time.perf_counter() - start, 3)
-        for index, record in enumerate(records):
-            if len(lanes) > 1:
-                record.update(lane=index, **lane_values(lanes[index], config))
-            record["wall_time"] = wall_time
-            writer.write(record)
-        progress.update(lane_mean(records))
+            record_video(session, records[0]["env_step"])
+        for record in records:
+            session.writer.write(record)
+        session.progress.update(lane_mean(records))
         last = chunk_index == config.num_chunks - 1
         stopping = host.agree(stop.signal_name is not None)  # a signal to any host stops all
         if (chunk_index + 1) % config.checkpoint_every == 0 or last or stopping:
-            checkpoint.save(manager, records[0]["env_step"], state)
+            checkpoint.save(session.manager, records[0]["env_step"], session.state)
         if stopping and not last:
-            manager.wait_until_finished()
-            writer.close()
-            if host.leader:
-                plot_run(read_jsonl(writer.path), os.path.join(out, rundir.PLOTS_DIR), label)
-            progress.say(
+            session.progress.say(
                 f"stopped at env step {records[0]['env_step']:,}; checkpoint saved. "
                 f"Resume with: python -m jaxrl_hb.run --resume {out}"
             )
-            runtime.close()
             return EXIT_INTERRUPTED
-    manager.wait_until_finished()
-    writer.close()
-    train_seconds = time.perf_counter() - start
-    final_step = int(host.fetch(state.env_steps)[0])
+    session.progress.finish()
+    return None
 
-    if host.leader:
-        plot_run(read_jsonl(writer.path), os.path.join(out, rundir.PLOTS_DIR), label)
+
+def close_writers(session: Session) -> None:
+    """Wait for checkpoints in flight, close metrics, and redraw the run's plots."""
+    from jaxrl_hb import rundir
+    from jaxrl_hb.logging import read_jsonl
+    from jaxrl_hb.plots import plot_run
+
+    session.manager.wait_until_finished()
+    session.writer.close()
+    if session.host.leader and os.path.exists(session.writer.path):
+        plot_run(
+            read_jsonl(session.writer.path),
+            os.path.join(session.plan.out, rundir.PLOTS_DIR),
+            session.label,
+        )
+
+
+def finish(session: Session) -> int:
+    """After the last chunk: the final video and greedy evaluation, eval.json, summaries."""
+    from jaxrl_hb import rundir
+    from jaxrl_hb.aggregate import aggregate_run
+    from jaxrl_hb.evaluation import eval_result
+
+    config, out, lanes, host = (
+        session.plan.config,
+        session.plan.out,
+        session.plan.lanes,
+        session.host,
+    )
+    train_seconds = time.perf_counter() - session.start
+    final_step = int(host.fetch(session.state.env_steps)[0])
     if config.video_every:
-        path = record_video(runtime.policy, host, state.agent, eval_keys, out, final_step)
-        progress.say(f"video of lane 0 -> {path}")
-    progress.say(f"evaluating {config.eval_episodes} greedy episodes per lane...")
-    returns, lengths = host.fetch(evaluate(state.agent, eval_keys))  # [lanes, episodes]
-    per_lane = [
-        {
-            **lane_values(lane, config),
-            "return_mean": float(r.mean()),
-            "return_std": float(r.std()),
-            "returns": [float(x) for x in r],
-            "lengths": [int(n) for n in n_steps],
-        }
-        for lane, r, n_steps in zip(lanes, returns, lengths, strict=True)
-    ]
-    result = {
-        "env_steps": final_step,
-        "episodes": int(config.eval_episodes),
-        "return_mean": float(returns.mean()),
-        "return_std": float(returns.std()),
-        "returns": per_lane[0]["returns"] if len(lanes) == 1 else None,
-        "lengths": per_lane[0]["lengths"] if len(lanes) == 1 else None,
-        "lanes": per_lane,
-        "train_seconds": round(train_seconds, 1),
-    }
-    runtime.close()
+        path = record_video(session, final_step)
+        session.progress.say(f"video of lane 0 -> {path}")
+    session.progress.say(f"evaluating {config.eval_episodes} greedy episodes per lane...")
+    evaluate = session.runtime.policy.evaluate
+    returns, lengths = host.fetch(evaluate(session.state.agent, session.eval_keys))
+    result = {"env_steps": final_step, **eval_result(config, lanes, returns, lengths)}
+    single = result["lanes"][0] if len(lanes) == 1 else {"returns": None, "lengths": None}
+    result.update(
+        returns=single["returns"], lengths=single["lengths"], train_seconds=round(train_seconds, 1)
+    )
     if not host.leader:
         return 0
     rundir.write_json(os.path.join(out, rundir.EVAL_FILE), result)
     if len(lanes) > 1:
         # Sweeps and multi-seed runs: per-value means with bootstrap intervals.
-        summary = aggregate_run(out)
-        for line in summary["table"].splitlines():
-            progress.say(line)
-    progress.say(
+        for line in aggregate_run(out)["table"].splitlines():
+            session.progress.say(line)
+    session.progress.say(
         f"done in {train_seconds:.0f}s: greedy return {result['return_mean']:.1f} "
         f"+- {result['return_std']:.1f} over {config.eval_episodes} episodes"
         + (f" x {len(lanes)} lanes" if len(lanes) > 1 else "")
         + f" -> {out}"
     )
     return 0
+
+
+def train_run(plan: Plan) -> int:
+    """Open the run, train it, finish it; the writers and host envs close on every path."""
+    session = open_run(plan)
+    try:
+        code = run_chunks(session)
+        close_writers(session)
+        return code if code is not None else finish(session)
+    finally:
+        session.manager.wait_until_finished()
+        session.writer.close()
+        session.runtime.close()
 
 
 def main(argv=None) -> int:

@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from jaxrl_hb.agents import Agent
+from jaxrl_hb.agent import Agent
 from jaxrl_hb.buffers import BufferState, ReplayBuffer
 from jaxrl_hb.envs.base import Env, EnvState
 from jaxrl_hb.types import PyTree, Transition

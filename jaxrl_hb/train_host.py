@@ -24,8 +24,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from jaxrl_hb.agents import Agent
-from jaxrl_hb.agents.common import select_tree
+from jaxrl_hb.agent import Agent, select_tree
 from jaxrl_hb.buffers import BufferState
 from jaxrl_hb.frame_replay import FrameItem, FrameReplay
 from jaxrl_hb.train import ChunkMetrics, masked_mean, zero_unlearned

@@ -3,6 +3,9 @@
 from typing import Any
 
 import chex
+import jax
+import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
 PyTree = Any
@@ -21,3 +24,12 @@ class Transition:
     reward: chex.Array  # [...] float32
     next_obs: chex.Array  # [..., obs_dim] float32: the true next obs, before any auto-reset
     terminated: chex.Array  # [...] bool: True only at a real terminal (no bootstrap)
+
+
+def tree_nbytes(tree) -> int:
+    """Bytes of every array (or ShapeDtypeStruct) leaf of a pytree; PRNG keys not counted."""
+    return sum(
+        int(np.prod(leaf.shape)) * np.dtype(leaf.dtype).itemsize
+        for leaf in jax.tree.leaves(tree)
+        if not jnp.issubdtype(leaf.dtype, jax.dtypes.prng_key)
+    )

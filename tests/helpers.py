@@ -2,9 +2,8 @@
 
 import jax.numpy as jnp
 
-from jaxrl_hb.agents.ddpg import DDPGHParams, make_ddpg
-from jaxrl_hb.buffers import make_uniform_buffer
-from jaxrl_hb.compose import example_transition
+from jaxrl_hb.algos.ddpg.agent import DDPGHParams, make_ddpg
+from jaxrl_hb.buffers import example_transition, make_uniform_buffer
 from jaxrl_hb.envs.probe import ConstantRewardProbe
 from jaxrl_hb.train import make_train
 

@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxrl_hb.agents.ddpg import soft_update, td_target
+from jaxrl_hb.algos.ddpg.agent import soft_update, td_target
 from jaxrl_hb.types import Transition
 
 from helpers import probe_hparams, probe_trainer
@@ -44,7 +44,7 @@ def test_critic_converges_to_r_over_one_minus_gamma():
     state, metrics = _train(trainer, hparams, chunks=30)  # 3000 env steps, 3000 updates
     obs = jax.random.normal(jax.random.key(1), (256, env.obs_dim))
     actions = jax.random.uniform(jax.random.key(2), (256, 1), minval=-1, maxval=1)
-    from jaxrl_hb.networks import Critic
+    from jaxrl_hb.algos.ddpg.networks import Critic
 
     only_critic = jax.tree.map(lambda x: x[0], state.agent.critic_params)  # ensemble of one
     q = Critic((32, 32)).apply(only_critic, obs, actions)

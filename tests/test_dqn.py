@@ -6,10 +6,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxrl_hb.agents.dqn import DQNHParams, epsilon_at, make_dqn
+from jaxrl_hb.algos.dqn.agent import DQNHParams, epsilon_at, make_dqn
+from jaxrl_hb.algos.dqn.networks import MLPQNetwork, NatureQNetwork
 from jaxrl_hb.buffers import make_uniform_buffer
 from jaxrl_hb.envs.probe import ChainProbe
-from jaxrl_hb.networks import MLPQNetwork, NatureQNetwork, lecun_normal_1d
+from jaxrl_hb.networks import lecun_normal_1d
 from jaxrl_hb.train import make_train
 from jaxrl_hb.types import Transition
 

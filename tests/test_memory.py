@@ -3,16 +3,18 @@
 import jax
 import pytest
 
-from jaxrl_hb.compose import agent_nbytes, build_policy_agent, env_nbytes, tree_nbytes
+from jaxrl_hb.algos import ALGOS
 from jaxrl_hb.config import from_preset, to_hparams
 from jaxrl_hb.envs.hopper import HopperMJX
+from jaxrl_hb.memory import agent_nbytes
 from jaxrl_hb.run import main
+from jaxrl_hb.types import tree_nbytes
 
 
 @pytest.mark.parametrize("algo", ["ddpg", "dqn"])
 def test_agent_estimate_is_the_allocated_agent_state(algo):
     config = from_preset("default", algo=algo)
-    agent = build_policy_agent(config)
+    agent = ALGOS[algo].build_agent(config)
     state = jax.jit(agent.init)(jax.random.key(0), to_hparams(config))
     assert agent_nbytes(config) == tree_nbytes(state)
     if algo == "dqn":  # params + target + Adam's two moments: 4 copies of the CNN
@@ -23,7 +25,7 @@ def test_hopper_env_estimate_is_the_allocated_env_state():
     config = from_preset("default", algo="ddpg", num_envs=3, eval_episodes=2)
     allocated = tree_nbytes(HopperMJX(num_envs=3).reset(jax.random.key(0)))
     allocated += tree_nbytes(HopperMJX(num_envs=2).reset(jax.random.key(0)))
-    assert env_nbytes(config, num_lanes=2) == 2 * allocated
+    assert ALGOS["ddpg"].env_nbytes(config, num_lanes=2) == 2 * allocated
 
 
 def test_an_agent_too_big_for_memory_is_refused_naming_its_widths(tmp_path, capsys):

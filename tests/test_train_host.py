@@ -7,9 +7,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxrl_hb.compose import stack_lanes
-from jaxrl_hb.compose_dqn import build_dqn_runtime, lanes_unrolled
-from jaxrl_hb.config import from_preset, lanes, validate
+from jaxrl_hb.algos.dqn import recipe
+from jaxrl_hb.algos.dqn.recipe import lanes_unrolled
+from jaxrl_hb.config import from_preset, lanes, stack_lanes, validate
 from jaxrl_hb.envs.atari import CountingHost, host_seeds
 from jaxrl_hb.host import make_host_step
 
@@ -64,7 +64,7 @@ def _train(config, lane_configs, chunks):
         hosts.append(CountingHost(n, game_length=9, life_every=4))
         return hosts[-1]
 
-    runtime = build_dqn_runtime(config, lane_configs, host_factory=factory)
+    runtime = recipe.build_runtime(config, lane_configs, host_factory=factory)
     hparams = stack_lanes(lane_configs)
     keys = jnp.stack([jax.random.split(jax.random.key(c.seed))[0] for c in lane_configs])
     state = runtime.init(keys, hparams)

@@ -7,7 +7,9 @@ reward, termination, 1000-step truncation and reset noise follow gymnasium's
 variants trade a measured amount of divergence for speed (see README).
 """
 
+import contextlib
 import dataclasses
+import io
 import os
 from typing import NamedTuple
 
@@ -15,7 +17,11 @@ import chex
 import jax
 import jax.numpy as jnp
 import mujoco
-from mujoco import mjx
+
+# mujoco-mjx prints "Failed to import warp" twice when its optional GPU backend (warp) is
+# not installed. That is expected here, and a newcomer would read it as an error.
+with contextlib.redirect_stdout(io.StringIO()):
+    from mujoco import mjx
 
 from jaxrl_hb.envs.base import EnvState, advance_episode_stats, zeros_like_episode_stats
 

@@ -17,9 +17,8 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from jaxrl_hb.agents import Agent
-from jaxrl_hb.agents.common import apply_lr, select_tree
-from jaxrl_hb.networks import Actor, Critic
+from jaxrl_hb.agent import Agent, apply_lr, select_tree
+from jaxrl_hb.algos.ddpg.networks import Actor, Critic
 from jaxrl_hb.types import PyTree, Transition
 
 
@@ -207,9 +206,7 @@ def make_ddpg(
         losses, q_means = [], []
         for i in range(policy_delay):  # unrolled: policy_delay is small and static
             batch = jax.tree.map(lambda x, i=i: x[i], batches)
-            critic_params, critic_opt_state, c_loss, q = critic_step(
-                state, batch, hparams, keys[i]
-            )
+            critic_params, critic_opt_state, c_loss, q = critic_step(state, batch, hparams, keys[i])
             state = state.replace(
                 critic_params=critic_params,
                 critic_opt_state=critic_opt_state,

@@ -15,8 +15,7 @@ import optax
 from flax import linen as nn
 from flax import struct
 
-from jaxrl_hb.agents import Agent
-from jaxrl_hb.agents.common import apply_lr, select_tree
+from jaxrl_hb.agent import Agent, apply_lr, select_tree
 from jaxrl_hb.types import PyTree, Transition
 
 # Adam's epsilon from Dopamine's DQN (1.5e-4, i.e. 0.01 / batch 32): the default 1e-8

@@ -1,4 +1,5 @@
-"""DQN on Breakout wired into a laned `Runtime`: ALE host envs, frame replay, Nature CNN.
+"""DQN's recipe: Breakout wired into a laned `Runtime` (ALE host envs, frame replay, the
+Nature CNN), its `Policy` (full-game evaluation, videos) and its memory estimate.
 
 All lanes' envs live in one host vector env (`lanes * envs` games, each lane's seeded
 apart), stepped once per vector step through `host.py`'s ordered callback.
@@ -11,10 +12,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxrl_hb.agents.dqn import make_dqn
-from jaxrl_hb.compose import Policy, Runtime
-from jaxrl_hb.config import RunConfig, to_hparams
+from jaxrl_hb.algos.base import Policy, Runtime
+from jaxrl_hb.algos.dqn.agent import make_dqn
+from jaxrl_hb.algos.dqn.config import env_steps_per_chunk, to_hparams
+from jaxrl_hb.algos.dqn.networks import NatureQNetwork
 from jaxrl_hb.envs.atari import (
+    ALE_BASE_BYTES,
+    ALE_BYTES_PER_ENV,
     BREAKOUT_ACTIONS,
     FRAME_SHAPE,
     SEEDS_PER_LANE,
@@ -22,9 +26,8 @@ from jaxrl_hb.envs.atari import (
     BreakoutHost,
     host_seeds,
 )
-from jaxrl_hb.frame_replay import make_frame_buffer
+from jaxrl_hb.frame_replay import frame_buffer_nbytes, make_frame_buffer
 from jaxrl_hb.host import make_host_step
-from jaxrl_hb.networks import NatureQNetwork
 from jaxrl_hb.train_host import lane_map, make_host_train
 
 # Evaluation games are seeded half a lane's seed range away from the training games.
@@ -35,16 +38,16 @@ BREAKOUT_FPS = 15.0
 VIDEO_MAX_STEPS = 4_500
 
 
-def chunk_unroll(config: RunConfig) -> int:
-    """Periods unrolled per scan step: all of them on CPU (conv in a loop body is ~10x slower
-    there, FACTS.md), none on accelerators (a rolled loop compiles faster, runs as fast).
+def chunk_unroll(config) -> int:
+    """Periods unrolled per scan step: all of them on CPU (a conv in a loop body runs ~10x slower
+    there: jax-ml/jax#12868), none on accelerators (a rolled loop compiles faster, runs as fast).
     """
     if config.chunk_unroll:
         return config.chunk_unroll
     return config.periods_per_chunk if jax.default_backend() == "cpu" else 1
 
 
-def lanes_unrolled(config: RunConfig) -> bool:
+def lanes_unrolled(config) -> bool:
     """Whether each lane's act and update is its own computation instead of one vmap: on
     CPU, where a vmapped convolution becomes a grouped convolution and a 6-lane sweep
     trains ~2x slower (benchmarks/lane_batching.py); vmapped on accelerators, which
@@ -55,24 +58,24 @@ def lanes_unrolled(config: RunConfig) -> bool:
     return jax.default_backend() == "cpu"
 
 
-def default_host_factory(config: RunConfig):
+def default_host_factory(config):
     """num_envs -> ALE Breakout host with the run's env settings."""
     return functools.partial(
         BreakoutHost, num_threads=0, fire_on_life_loss=config.fire_on_life_loss
     )
 
 
-def make_dqn_agent(config: RunConfig):
+def build_agent(config):
     """The Nature-CNN DQN agent on 4x84x84 uint8 Breakout stacks (no state is built)."""
     obs_example = jnp.zeros((STACK,) + FRAME_SHAPE, jnp.uint8)
     q_network = NatureQNetwork(BREAKOUT_ACTIONS)
     return make_dqn(q_network, obs_example, BREAKOUT_ACTIONS, double=config.double_dqn)
 
 
-def build_dqn_policy(config: RunConfig, lanes: list[RunConfig], host_factory=None) -> Policy:
+def build_policy(config, lanes: list, host_factory=None) -> Policy:
     """Greedy evaluation and videos of DQN lanes, on their own (host) Breakout games."""
     host_factory = host_factory or default_host_factory(config)
-    agent = make_dqn_agent(config)
+    agent = build_agent(config)
     lane_seeds = np.array([lane.seed for lane in lanes])
     choose = make_eval_actions(agent, config)
     evaluate = make_dqn_evaluate(choose, config, lane_seeds, host_factory)
@@ -80,12 +83,12 @@ def build_dqn_policy(config: RunConfig, lanes: list[RunConfig], host_factory=Non
     return Policy(agent=agent, evaluate=evaluate, record=record)
 
 
-def build_dqn_runtime(config: RunConfig, lanes: list[RunConfig], host_factory=None) -> Runtime:
+def build_runtime(config, lanes: list, host_factory=None) -> Runtime:
     """host_factory(num_envs) -> host env (default: ALE Breakout); tests pass a fake."""
     host_factory = host_factory or default_host_factory(config)
     num_lanes, envs = len(lanes), config.num_envs
     host = host_factory(num_lanes * envs)
-    policy = build_dqn_policy(config, lanes, host_factory)
+    policy = build_policy(config, lanes, host_factory)
     agent = policy.agent
     buffer = make_frame_buffer(config.memory_size, config.batch_size, envs)
     trainer = make_host_train(
@@ -103,7 +106,7 @@ def build_dqn_runtime(config: RunConfig, lanes: list[RunConfig], host_factory=No
     )
     lane_seeds = np.array([lane.seed for lane in lanes])
     learning_starts = np.array([lane.learning_starts for lane in lanes])
-    chunk_steps = config.env_steps_per_chunk
+    chunk_steps = env_steps_per_chunk(config)
 
     def reset_host(restart: int = 0):
         """Fresh games in every env; `restart` shifts the seeds (resumed runs)."""
@@ -141,7 +144,27 @@ def build_dqn_runtime(config: RunConfig, lanes: list[RunConfig], host_factory=No
     return Runtime(init, run_chunk, policy, reattach, host.close, description)
 
 
-def make_eval_actions(agent, config: RunConfig):
+def replay_nbytes(config) -> int:
+    """One lane's frame replay, known without building it."""
+    return frame_buffer_nbytes(config.memory_size, config.num_envs)
+
+
+def env_nbytes(config, num_lanes: int) -> int:
+    """Host memory of every lane's ALE games, training and evaluation (measured per game)."""
+    games = num_lanes * (config.num_envs + config.eval_episodes)
+    return ALE_BASE_BYTES + ALE_BYTES_PER_ENV * games
+
+
+def memory_settings(config) -> dict[str, str]:
+    """The flags behind each part of the memory estimate: the ones to lower."""
+    return {
+        "replay": f"memory-size={config.memory_size}",
+        "agent": "the Nature CNN (its size is fixed)",
+        "env": f"num-envs={config.num_envs}, eval-episodes={config.eval_episodes}",
+    }
+
+
+def make_eval_actions(agent, config):
     """actions(agent_state [lanes], obs [lanes, n, 4, 84, 84], keys [lanes], step) -> [lanes, n]:
     the agent's own epsilon-greedy `act`, with epsilon held at `eval_epsilon`."""
     eps = config.eval_epsilon
@@ -187,7 +210,7 @@ def play_games(host, seeds, choose, num_lanes: int, max_steps: int, on_step=None
     return scores, lengths
 
 
-def make_dqn_evaluate(choose, config: RunConfig, lane_seeds, host_factory):
+def make_dqn_evaluate(choose, config, lane_seeds, host_factory):
     """evaluate(agent_state [lanes], keys [lanes]) -> (scores, lengths) [lanes, episodes].
 
     Each eval env plays one full game (all lives, unclipped score) with epsilon
@@ -210,7 +233,7 @@ def make_dqn_evaluate(choose, config: RunConfig, lane_seeds, host_factory):
     return evaluate
 
 
-def make_breakout_recorder(choose, config: RunConfig, lane_seeds, host_factory):
+def make_breakout_recorder(choose, config, lane_seeds, host_factory):
     """record(agent_state [lanes], lane, key) -> EpisodeVideo of the lane's first eval game
     (the same game as its first `evaluate` episode), at most VIDEO_MAX_STEPS agent steps."""
     from jaxrl_hb.envs.atari import BreakoutRGBTwin

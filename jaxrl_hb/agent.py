@@ -1,7 +1,14 @@
-"""Agents as NamedTuples of pure functions (`init`, `act`, `greedy`, `update`)."""
+"""The agent protocol (`Agent`: a NamedTuple of pure functions) and the small pytree
+helpers the agents and loops share."""
 
 from collections.abc import Callable
 from typing import NamedTuple
+
+import chex
+import jax
+import jax.numpy as jnp
+
+from jaxrl_hb.types import PyTree
 
 
 class Agent(NamedTuple):
@@ -28,3 +35,14 @@ class Agent(NamedTuple):
     exploration: Callable | None = None
     update_block: Callable | None = None
     block_size: int = 1
+
+
+def apply_lr(updates: PyTree, lr: chex.Array) -> PyTree:
+    """Scale optimizer directions by -lr. The rate is an hparams leaf (sweepable), not a
+    constant frozen into the optimizer."""
+    return jax.tree.map(lambda u: -lr * u, updates)
+
+
+def select_tree(pred: chex.Array, on_true: PyTree, on_false: PyTree) -> PyTree:
+    """Leafwise `where(pred, on_true, on_false)`: a branch-free cond that vmaps."""
+    return jax.tree.map(lambda a, b: jnp.where(pred, a, b), on_true, on_false)

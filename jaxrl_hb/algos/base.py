@@ -1,0 +1,60 @@
+"""What an algorithm's folder hands the rest of the package: its `Algorithm` entry, and
+the laned `Runtime` and `Policy` its recipe builds.
+
+run.py, evaluate.py, the experiment runner, memory preflight and aggregation see only
+these; none of them knows which algorithm runs.
+"""
+
+from collections.abc import Callable
+from typing import NamedTuple
+
+
+class Policy(NamedTuple):
+    """A trained agent's evaluation side, built without any training state.
+
+    evaluate(agent_state, keys) -> (returns [lanes, episodes], lengths): greedy episodes;
+    record(agent_state, lane, key) -> video.EpisodeVideo of one greedy episode of `lane`.
+    agent_state and keys have a leading [lanes] axis.
+    """
+
+    agent: object  # jaxrl_hb.agent.Agent
+    evaluate: Callable
+    record: Callable
+
+
+class Runtime(NamedTuple):
+    """What `run.py` drives; every state leaf and result has a leading [lanes] axis.
+
+    init(keys, hparams) -> state; run_chunk(state, hparams) -> (state, ChunkMetrics);
+    policy: evaluation and videos (`Policy`);
+    reattach(state) -> state after a restore (host envs restart their games);
+    close() releases host envs.
+    """
+
+    init: Callable
+    run_chunk: Callable
+    policy: Policy
+    reattach: Callable
+    close: Callable
+    description: str  # one line for the start of the run
+
+
+class Algorithm(NamedTuple):
+    """One registry entry (`algos.ALGOS[name]`). `config` is a full RunConfig; `lanes` the
+    per-lane scalar configs of a sweep; the config passed to builders is the static
+    allocation every lane shares.
+    """
+
+    name: str
+    env: str  # the env it trains on (--env)
+    settings: type  # frozen dataclass of the fields only this algorithm reads
+    hparams: type  # struct dataclass of its sweepable leaves (field names = config names)
+    presets: dict  # preset name -> field overrides
+    validate: Callable  # validate(config) -> None, or raise ConfigError (one line)
+    env_steps_per_chunk: Callable  # (config) -> env steps per lane in one chunk
+    build_agent: Callable  # (config) -> Agent, no state built
+    build_runtime: Callable  # (config, lanes) -> Runtime
+    build_policy: Callable  # (config, lanes) -> Policy, no training state or envs
+    replay_nbytes: Callable  # (config) -> bytes of one lane's replay
+    env_nbytes: Callable  # (config, num_lanes) -> bytes of every lane's env state
+    memory_settings: Callable  # (config) -> {"replay" | "agent" | "env": the flags behind it}

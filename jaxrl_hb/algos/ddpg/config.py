@@ -1,0 +1,93 @@
+"""DDPG's own config: the fields only it reads, its presets and its checks.
+
+The fields shared by every algorithm (gamma, learning_starts, memory_size, batch_size,
+num_envs, ...) are in `jaxrl_hb/config.py`; their defaults are this algorithm's.
+"""
+
+import functools
+from dataclasses import dataclass
+
+from jaxrl_hb.algos.ddpg.agent import DDPGHParams
+from jaxrl_hb.envs.hopper import PHYSICS
+from jaxrl_hb.fields import hparams_from, reject, setting
+
+
+@dataclass(frozen=True)
+class DDPGSettings:
+    tau: float = setting(0.005, "soft target update rate, in (0, 1]")
+    actor_lr: float = setting(3e-4, "actor Adam learning rate, > 0")
+    critic_lr: float = setting(3e-4, "critic Adam learning rate, > 0")
+    exploration_noise: float = setting(0.1, "std of Gaussian action noise (action units), >= 0")
+    target_noise: float = setting(0.2, "std of the smoothing noise on target actions (0: DDPG's)")
+    target_noise_clip: float = setting(0.5, "the target smoothing noise is clipped to +-this")
+    policy_delay: int = setting(2, "actor and target updates every N critic updates (1: DDPG's)")
+    actor_hidden: tuple = setting((256, 256), "actor hidden layer widths, comma separated")
+    critic_hidden: tuple = setting((256, 256), "critic hidden layer widths, comma separated")
+    critic_layer_norm: bool = setting(True, "LayerNorm in the critic's hidden layers")
+    twin_critics: bool = setting(True, "two critics, targets from their minimum (1: DDPG's)")
+    update_ratio: float = setting(
+        1.0, "gradient updates per env step (updates per vector step / num_envs)"
+    )
+    physics: str = setting("rk4-4iter", "MJX solver settings: v5 | rk4-4iter | euler-4iter")
+    steps_per_chunk: int = setting(250, "vector env steps per jitted chunk (host logs between)")
+
+    @property
+    def updates_per_step(self) -> int:
+        """Gradient updates per vector env step."""
+        return int(round(self.update_ratio * self.num_envs))
+
+
+PRESETS = {
+    # Tuned to learn Hopper well (README explains each choice).
+    "default": {},
+    # The paper's Table II: lr 1e-3, gamma 0.99, tau 0.001, memory 200k, batch 32; one
+    # hidden layer per network, the critic's larger (our reading of its Fig. 10).
+    "paper": dict(
+        actor_lr=1e-3,
+        critic_lr=1e-3,
+        gamma=0.99,
+        tau=0.001,
+        memory_size=200_000,
+        batch_size=32,
+        actor_hidden=(256,),
+        critic_hidden=(512,),
+        critic_layer_norm=False,
+        twin_critics=False,
+        target_noise=0.0,
+        policy_delay=1,
+    ),
+}
+
+to_hparams = functools.partial(hparams_from, DDPGHParams)
+
+
+def env_steps_per_chunk(config) -> int:
+    return config.steps_per_chunk * config.num_envs
+
+
+def validate(config) -> None:
+    """Raise ConfigError naming the first bad DDPG field."""
+    if config.physics not in PHYSICS:
+        reject(config, "physics", f"one of {sorted(PHYSICS)}")
+    if config.steps_per_chunk < 1:
+        reject(config, "steps_per_chunk", "a positive integer")
+    if not 0.0 < config.tau <= 1.0:
+        reject(config, "tau", "in (0, 1]")
+    for name in ("actor_lr", "critic_lr"):
+        if not getattr(config, name) > 0:
+            reject(config, name, "> 0")
+    for name in ("exploration_noise", "target_noise", "target_noise_clip"):
+        if not getattr(config, name) >= 0:
+            reject(config, name, ">= 0")
+    if config.policy_delay < 1:
+        reject(config, "policy_delay", "a positive integer")
+    for name in ("actor_hidden", "critic_hidden"):
+        widths = getattr(config, name)
+        if len(widths) == 0 or any(w < 1 for w in widths):
+            reject(config, name, "one or more positive widths, e.g. 256,256")
+    if config.update_ratio <= 0 or config.updates_per_step < 1:
+        reject(
+            config,
+            "update_ratio",
+            f"> 0 with update-ratio * num-envs >= 1 (num-envs={config.num_envs})",
+        )

@@ -1,0 +1,36 @@
+"""DDPG's networks: a deterministic tanh actor and an MLP critic Q(s, a)."""
+
+from collections.abc import Sequence
+
+import flax.linen as nn
+import jax.numpy as jnp
+
+from jaxrl_hb.networks import MLP
+
+
+class Actor(nn.Module):
+    """Deterministic policy mu(s): [..., obs_dim] -> [..., action_dim] in the action box."""
+
+    hidden: Sequence[int]
+    action_dim: int
+    action_low: float = -1.0
+    action_high: float = 1.0
+
+    @nn.compact
+    def __call__(self, obs):
+        raw = MLP(self.hidden, self.action_dim)(obs)
+        scale = (self.action_high - self.action_low) / 2.0
+        center = (self.action_high + self.action_low) / 2.0
+        return center + scale * nn.tanh(raw)
+
+
+class Critic(nn.Module):
+    """Q(s, a): ([..., obs_dim], [..., action_dim]) -> [...]."""
+
+    hidden: Sequence[int]
+    layer_norm: bool = False
+
+    @nn.compact
+    def __call__(self, obs, action):
+        x = jnp.concatenate([obs, action], axis=-1)
+        return MLP(self.hidden, 1, self.layer_norm)(x)[..., 0]

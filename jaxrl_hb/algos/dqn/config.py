@@ -1,0 +1,125 @@
+"""DQN's own config: the fields only it reads, its presets and its checks.
+
+The fields shared by every algorithm are in `jaxrl_hb/config.py`; the presets here
+override those whose defaults do not suit Breakout (batch, envs, memory, steps).
+"""
+
+import functools
+from dataclasses import dataclass
+
+from jaxrl_hb.algos.dqn.agent import DQNHParams
+from jaxrl_hb.fields import hparams_from, reject, setting
+from jaxrl_hb.frame_replay import WINDOW
+
+# How DQN lanes share a computation (recipe.lanes_unrolled): auto picks per backend.
+LANE_BATCHING = ("auto", "vmap", "unroll")
+
+
+@dataclass(frozen=True)
+class DQNSettings:
+    lr: float = setting(1e-4, "Adam learning rate, > 0")
+    epsilon_start: float = setting(1.0, "exploration epsilon at step 0, in [0, 1]")
+    epsilon_end: float = setting(0.01, "epsilon after explore-steps, in [0, 1]")
+    explore_steps: int = setting(250_000, "env steps over which epsilon falls linearly")
+    target_update_every: int = setting(250, "gradient updates between target-network copies")
+    double_dqn: bool = setting(True, "double-DQN targets (online argmax, target value)")
+    # False by default so that run directories written before this field existed (which
+    # played without it) resume unchanged; both presets turn it on.
+    fire_on_life_loss: bool = setting(
+        False, "press FIRE on the step after a life is lost (serves the next ball)"
+    )
+    train_frequency: int = setting(4, "env steps (summed over envs) per gradient update")
+    eval_epsilon: float = setting(0.01, "epsilon of evaluation games (stops a no-FIRE stall)")
+    eval_max_steps: int = setting(27_000, "cap on agent steps per evaluation game")
+    periods_per_chunk: int = setting(8, "train periods (env steps + 1 update) per chunk")
+    chunk_unroll: int = setting(0, "periods unrolled in the chunk's scan (0: auto per backend)")
+    lane_batching: str = setting(
+        "auto", "sweeps: lanes as one vmap or unrolled per lane (auto | vmap | unroll)"
+    )
+
+    @property
+    def steps_per_period(self) -> int:
+        """Vector env steps per train period (1 unless envs < train_frequency)."""
+        return max(1, self.train_frequency // self.num_envs)
+
+    @property
+    def updates_per_period(self) -> int:
+        """Gradient updates per train period: one per train_frequency env steps."""
+        return max(1, self.num_envs // self.train_frequency)
+
+
+_SHARED = dict(
+    env="breakout",
+    total_steps=1_000_000,
+    batch_size=32,
+    num_envs=4,
+    gamma=0.99,
+    eval_every=0,
+    checkpoint_every=200,
+    fire_on_life_loss=True,
+)
+PRESETS = {
+    # Tuned for a CPU budget of ~1M agent steps (README): Adam 1e-4, double DQN, a short
+    # 250k-step epsilon decay to 0.01, learning from 20k steps, targets every 1k steps.
+    "default": dict(_SHARED, memory_size=500_000, learning_starts=20_000),
+    # The paper's Table I: lr 2.5e-4, gamma 0.99, 800k explore steps, epsilon 1 -> 0.1,
+    # memory 200k, batch 32. What it leaves open follows Mnih et al. 2015: plain (not
+    # double) DQN, 50k steps before learning, a target copy every 10k updates.
+    "paper": dict(
+        _SHARED,
+        lr=2.5e-4,
+        explore_steps=800_000,
+        epsilon_start=1.0,
+        epsilon_end=0.1,
+        memory_size=200_000,
+        learning_starts=50_000,
+        target_update_every=10_000,
+        double_dqn=False,
+    ),
+}
+
+to_hparams = functools.partial(hparams_from, DQNHParams)
+
+
+def env_steps_per_chunk(config) -> int:
+    return config.periods_per_chunk * config.steps_per_period * config.num_envs
+
+
+def validate(config) -> None:
+    """Raise ConfigError naming the first bad DQN field."""
+    if config.distributed:
+        reject(
+            config,
+            "distributed",
+            f"off for --algo {config.algo} (its host callback runs on one device)",
+        )
+    if config.lane_batching not in LANE_BATCHING:
+        reject(config, "lane_batching", f"one of {list(LANE_BATCHING)}")
+    for name in ("epsilon_start", "epsilon_end", "eval_epsilon"):
+        if not 0.0 <= getattr(config, name) <= 1.0:
+            reject(config, name, "in [0, 1]")
+    if not config.lr > 0:
+        reject(config, "lr", "> 0")
+    if config.explore_steps < 0:
+        reject(config, "explore_steps", ">= 0")
+    for name in ("target_update_every", "train_frequency", "eval_max_steps", "periods_per_chunk"):
+        if getattr(config, name) < 1:
+            reject(config, name, "a positive integer")
+    if config.chunk_unroll < 0:
+        reject(config, "chunk_unroll", "0 (auto) or a positive number of periods")
+    big = max(config.num_envs, config.train_frequency)
+    small = min(config.num_envs, config.train_frequency)
+    if big % small:
+        reject(config, "train_frequency", f"a divisor or multiple of num-envs ({config.num_envs})")
+    if config.memory_size // config.num_envs <= 2 * WINDOW:
+        reject(config, "memory_size", f"> {2 * WINDOW} steps of num-envs ({config.num_envs}) envs")
+    # A chunk samples from the replay as it was at the chunk's start (train_host.py), so
+    # learning may start only once a chunk's worth plus one stack window is in.
+    first_batch = env_steps_per_chunk(config) + 2 * WINDOW * config.num_envs
+    if config.learning_starts < first_batch:
+        reject(
+            config,
+            "learning_starts",
+            f">= {first_batch} (one chunk of {env_steps_per_chunk(config)} env steps plus "
+            f"{2 * WINDOW} steps of num-envs {config.num_envs})",
+        )

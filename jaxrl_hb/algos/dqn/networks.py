@@ -1,0 +1,42 @@
+"""DQN's Q-networks: the Nature CNN on uint8 frame stacks and an MLP for probe MDPs."""
+
+import functools
+from collections.abc import Callable, Sequence
+
+import flax.linen as nn
+import jax.numpy as jnp
+
+from jaxrl_hb.networks import MLP, lecun_normal_1d
+
+
+class NatureQNetwork(nn.Module):
+    """The paper's (and Mnih et al. 2015's) DQN: 3 conv + 2 dense layers.
+
+    uint8 stacks [..., 4, 84, 84] -> Q-values [..., num_actions]. Frames are scaled to
+    [0, 1] here so replay and the host bridge can stay uint8.
+    """
+
+    num_actions: int
+    conv_kernel_init: Callable = lecun_normal_1d  # flax's lecun_normal, compiled faster
+
+    @nn.compact
+    def __call__(self, obs):
+        x = jnp.moveaxis(obs.astype(jnp.float32) / 255.0, -3, -1)  # NCHW -> NHWC
+        conv = functools.partial(nn.Conv, padding="VALID", kernel_init=self.conv_kernel_init)
+        x = nn.relu(conv(32, (8, 8), strides=(4, 4))(x))
+        x = nn.relu(conv(64, (4, 4), strides=(2, 2))(x))
+        x = nn.relu(conv(64, (3, 3), strides=(1, 1))(x))
+        x = x.reshape(x.shape[:-3] + (-1,))
+        x = nn.relu(nn.Dense(512)(x))
+        return nn.Dense(self.num_actions)(x)
+
+
+class MLPQNetwork(nn.Module):
+    """Q-values from flat observations: [..., obs_dim] -> [..., num_actions] (probe MDPs)."""
+
+    hidden: Sequence[int]
+    num_actions: int
+
+    @nn.compact
+    def __call__(self, obs):
+        return MLP(self.hidden, self.num_actions)(obs.astype(jnp.float32))

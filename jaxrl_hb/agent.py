@@ -31,7 +31,6 @@ class Agent(NamedTuple):
     act: Callable
     greedy: Callable
     update: Callable
-    metric_names: tuple[str, ...]
     exploration: Callable | None = None
     update_block: Callable | None = None
     block_size: int = 1

@@ -26,6 +26,7 @@ import numpy as np
 
 from jaxrl_hb import rundir
 from jaxrl_hb.config import SWEEPABLE, ConfigError
+from jaxrl_hb.metrics import PLOTTED_METRICS, lanes_of, read_metrics
 from jaxrl_hb.plots import plt, series
 
 SUMMARY_FILE = "summary.csv"
@@ -34,7 +35,7 @@ LOSS_PLOT = "aggregate_loss.png"
 # Greedy evaluations measure the policy itself, so they are preferred over training
 # episodes (which include exploration) wherever a run logged them.
 RETURN_KEYS = ("eval_return", "episode_return")
-LOSS_KEYS = ("loss", "critic_loss", "actor_loss", "q_mean", "epsilon", "episode_length")
+LOSS_KEYS = (*PLOTTED_METRICS, "episode_length")
 N_RESAMPLES = 2000
 CONFIDENCE = 0.95
 # Curves with more distinct env steps than this are averaged in bins (see align_curves):
@@ -43,32 +44,6 @@ MAX_POINTS = 100
 # A lane without any greedy evaluation is scored by its last 10% of training episodes.
 FINAL_FRACTION = 0.1
 EXIT_BAD_INPUT = 2  # as jaxrl_hb.run: bad input, reported in one line
-
-
-def read_metrics(path: str) -> list[dict]:
-    """The records of a metrics.jsonl in file order, up to the first line that does not parse.
-
-    A run that is still training (or was killed) can leave a half-written last line; what
-    came before it is complete and still worth aggregating.
-    """
-    records = []
-    with open(path) as f:
-        for line in f:
-            if not line.strip():
-                continue
-            try:
-                records.append(json.loads(line))
-            except json.JSONDecodeError:
-                break
-    return records
-
-
-def lanes_of(records: list[dict]) -> dict[int, list[dict]]:
-    """Records per lane index, in file order; a single run (no "lane" key) is lane 0."""
-    by_lane: dict[int, list[dict]] = {}
-    for record in records:
-        by_lane.setdefault(record.get("lane", 0), []).append(record)
-    return by_lane
 
 
 @dataclass(frozen=True)

@@ -78,7 +78,7 @@ def _keep_mask(firsts: chex.Array) -> chex.Array:
     return later_after == 0
 
 
-def make_frame_buffer(max_capacity: int, batch_size: int, num_envs: int) -> ReplayBuffer:
+def make_frame_buffer(max_capacity: int, batch_size: int, num_envs: int) -> "FrameReplay":
     """A frame ring of `max_capacity // num_envs` time slots x `num_envs` envs.
 
     add(state, FrameItem) writes one time slot; sample(state, key) -> Transition with

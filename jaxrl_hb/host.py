@@ -8,7 +8,7 @@ be vmapped, so the loop calls it once per vector step with all lanes' envs folde
 its batch (`[lanes * envs]`), outside any vmap.
 
 Why io_callback rather than ALE's own XLA FFI (`AtariVectorEnv.xla()`): the FFI is faster
-per env step (FACTS.md: 4,060 vs 2,270 agent steps/s), but a DQN update costs ~10x an env
+per env step (4,060 vs 2,270 agent steps/s measured here, BENCHMARKS.md), but a DQN update costs ~10x an env
 step on CPU, so the bridge is a few percent of a training step; the callback keeps game
 score, life and reset bookkeeping in plain numpy, works with any host env (the counting
 fake in tests included) and needs no NEXT_STEP-specific handle threading.
@@ -20,28 +20,13 @@ import jax.numpy as jnp
 import numpy as np
 from jax.experimental import io_callback
 
-from jaxrl_hb.envs.atari import FRAME_SHAPE, STACK, HostStep
+from jaxrl_hb.envs.base import HostEnv, HostStep, host_step_shapes
 
 
-def host_step_shapes(num_envs: int) -> HostStep:
-    """ShapeDtypeStructs of one HostStep for `num_envs` envs (what the callback returns)."""
-    n = (num_envs,)
-    s = jax.ShapeDtypeStruct
-    return HostStep(
-        obs=s(n + (STACK,) + FRAME_SHAPE, jnp.uint8),
-        reward=s(n, jnp.float32),
-        terminated=s(n, jnp.bool_),
-        truncated=s(n, jnp.bool_),
-        first=s(n, jnp.bool_),
-        game_over=s(n, jnp.bool_),
-        game_score=s(n, jnp.float32),
-        game_length=s(n, jnp.int32),
-    )
-
-
-def make_host_step(host_env):
-    """host_step(actions int32 [num_envs]) -> HostStep of device arrays, in program order."""
-    shapes = host_step_shapes(host_env.num_envs)
+def make_host_step(host_env: HostEnv):
+    """host_step(actions int32 [num_envs]) -> HostStep of device arrays, in program order;
+    the shapes are those `host_env` declares (`HostEnv.obs_shape`, `obs_dtype`)."""
+    shapes = host_step_shapes(host_env)
 
     def call_host(actions):
         out = host_env.step(np.asarray(actions))

@@ -7,6 +7,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from jaxrl_hb.metrics import PLOTTED_METRICS, lane_label, lanes_of  # noqa: E402
+
 
 def series(records: list[dict], key: str):
     points = [(r["env_step"], r[key]) for r in records if r.get(key) is not None]
@@ -15,29 +17,7 @@ def series(records: list[dict], key: str):
 
 def _by_lane(records: list[dict]) -> dict:
     """Records grouped by sweep lane, labelled by what sets the lane apart."""
-    groups: dict = {}
-    for r in records:
-        groups.setdefault(r.get("lane", 0), []).append(r)
-    labels = {}
-    for lane, rows in groups.items():
-        skip = {
-            "lane",
-            "env_step",
-            "episodes",
-            "episode_return",
-            "episode_length",
-            "updates",
-            "critic_loss",
-            "actor_loss",
-            "q_mean",
-            "loss",
-            "epsilon",
-            "eval_return",
-            "wall_time",
-        }
-        values = {k: v for k, v in rows[0].items() if k not in skip}
-        labels[lane] = ", ".join(f"{k}={v}" for k, v in values.items()) or "run"
-    return {labels[lane]: rows for lane, rows in groups.items()}
+    return {lane_label(rows[0]): rows for rows in lanes_of(records).values()}
 
 
 def plot_run(records: list[dict], plots_dir: str, title: str) -> list[str]:
@@ -67,11 +47,7 @@ def plot_run(records: list[dict], plots_dir: str, title: str) -> list[str]:
     fig.savefig(paths[-1])
     plt.close(fig)
 
-    loss_keys = [
-        k
-        for k in ("critic_loss", "actor_loss", "loss", "q_mean", "epsilon")
-        if any(r.get(k) is not None for r in records)
-    ]
+    loss_keys = [k for k in PLOTTED_METRICS if any(r.get(k) is not None for r in records)]
     fig, axes = plt.subplots(
         1, max(len(loss_keys), 1), figsize=(4 * max(len(loss_keys), 1), 3.5), dpi=100, squeeze=False
     )

@@ -330,14 +330,14 @@ def run_chunks(session: Session) -> int | None:
 def close_writers(session: Session) -> None:
     """Wait for checkpoints in flight, close metrics, and redraw the run's plots."""
     from jaxrl_hb import rundir
-    from jaxrl_hb.logging import read_jsonl
+    from jaxrl_hb.metrics import read_metrics
     from jaxrl_hb.plots import plot_run
 
     session.manager.wait_until_finished()
     session.writer.close()
     if session.host.leader and os.path.exists(session.writer.path):
         plot_run(
-            read_jsonl(session.writer.path),
+            read_metrics(session.writer.path),
             os.path.join(session.plan.out, rundir.PLOTS_DIR),
             session.label,
         )

@@ -81,20 +81,15 @@ def save_config(path: str, config: RunConfig) -> None:
 def truncate_metrics(path: str, last_env_step: int) -> list[dict]:
     """Keep the metrics records up to a checkpoint's step (atomically); return them.
 
-    Records written after the checkpoint belong to chunks that the resumed run redoes.
+    Records written after the checkpoint belong to chunks that the resumed run redoes; a
+    line cut by a kill -9 ends what is kept, since everything after it is redone too.
     """
+    from jaxrl_hb.metrics import read_metrics, records_until
+
     metrics_path = os.path.join(path, METRICS_FILE)
     kept = []
     if os.path.exists(metrics_path):
-        with open(metrics_path) as f:
-            for line in f:
-                try:
-                    record = json.loads(line)
-                except json.JSONDecodeError:
-                    break  # a line cut by a kill -9: everything after it is redone
-                if record["env_step"] > last_env_step:
-                    break
-                kept.append(record)
+        kept = records_until(read_metrics(metrics_path), last_env_step)
     tmp = metrics_path + ".tmp"
     with open(tmp, "w") as f:
         f.writelines(json.dumps(r) + "\n" for r in kept)

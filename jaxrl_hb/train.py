@@ -113,8 +113,9 @@ def make_train(
         return agent_state, jax.tree.map(jnp.mean, metrics)
 
     def skip_learning(agent_state, buffer_state, key, hparams):
-        nan = jnp.full((), jnp.nan, jnp.float32)
-        return agent_state, {name: nan for name in agent.metric_names}
+        # NaN metrics named and shaped as the updates' own (traced abstractly, not run).
+        _, shapes = jax.eval_shape(learn, agent_state, buffer_state, key, hparams)
+        return agent_state, jax.tree.map(lambda s: jnp.full(s.shape, jnp.nan, s.dtype), shapes)
 
     def env_step(state: TrainState, hparams, may_learn: bool):
         key, act_key, learn_key = jax.random.split(state.key, 3)

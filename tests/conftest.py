@@ -20,6 +20,9 @@ os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
 
 import pytest  # noqa: E402  (after the environment above is set)
 
+# Fixtures that train through the CLI: their users are `slow` like the CLI tests.
+CLI_RUN_FIXTURES = {"sweep_and_single", "sweep_dir", "finished_run"}
+
 
 def pytest_collection_modifyitems(items):
     """Keep the tests that share a module- or session-scoped fixture on one xdist worker.
@@ -30,6 +33,8 @@ def pytest_collection_modifyitems(items):
     its users are grouped under the fixture's name; every other test goes anywhere.
     """
     for item in items:
+        if CLI_RUN_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.slow)
         definitions = getattr(item, "_fixtureinfo", None)
         if definitions is None:
             continue

@@ -15,7 +15,7 @@ import matplotlib.image
 import numpy as np
 import pytest
 
-from jaxrl_hb import aggregate, rundir
+from jaxrl_hb import metrics, rundir
 from jaxrl_hb.aggregate import (
     aggregate_run,
     align_curves,
@@ -23,10 +23,10 @@ from jaxrl_hb.aggregate import (
     group_curve,
     group_lanes,
     lane_final,
-    lanes_of,
     main,
 )
 from jaxrl_hb.config import RunConfig, lane_values, lanes
+from jaxrl_hb.metrics import lanes_of
 
 GAMMAS = (0.9, 0.99)
 SEEDS = 3
@@ -196,7 +196,7 @@ def test_align_bins_long_curves():
 
 
 def test_lanes_group_by_swept_value(sweep_dir):
-    by_lane = lanes_of(aggregate.read_metrics(str(sweep_dir / rundir.METRICS_FILE)))
+    by_lane = lanes_of(metrics.read_metrics(str(sweep_dir / rundir.METRICS_FILE)))
     groups = group_lanes(by_lane)
     assert [g.values for g in groups] == [{"gamma": 0.9}, {"gamma": 0.99}]
     assert [g.lanes for g in groups] == [(0, 1, 2), (3, 4, 5)]
@@ -221,7 +221,7 @@ def test_runs_without_a_sweep_are_one_group():
 
 
 def test_group_curves_hold_the_seed_means(sweep_dir):
-    by_lane = lanes_of(aggregate.read_metrics(str(sweep_dir / rundir.METRICS_FILE)))
+    by_lane = lanes_of(metrics.read_metrics(str(sweep_dir / rundir.METRICS_FILE)))
     groups = group_lanes(by_lane)
     for g, group in enumerate(groups):
         loss = group_curve(by_lane, group, "loss")
@@ -259,7 +259,7 @@ def test_a_half_logged_last_chunk_is_not_forward_filled(tmp_path):
     lines = "".join(json.dumps(r) + "\n" for r in partial) + '{"env_step": 11'
     rundir.create(str(tmp_path / "partial"), config)
     (tmp_path / "partial" / rundir.METRICS_FILE).write_text(lines)
-    by_lane = lanes_of(aggregate.read_metrics(str(tmp_path / "partial" / rundir.METRICS_FILE)))
+    by_lane = lanes_of(metrics.read_metrics(str(tmp_path / "partial" / rundir.METRICS_FILE)))
     (first, _) = group_lanes(by_lane)
     assert group_curve(by_lane, first, "loss")["steps"][-1] == STEPS[-2]
 

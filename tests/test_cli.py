@@ -14,6 +14,9 @@ from jaxrl_hb.video import read_mp4
 
 from helpers import TINY, tensorboard_scalars
 
+# Runs the CLI end to end (subprocesses or whole runs): `-m "not slow"` skips it.
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def finished_run(tmp_path_factory):

@@ -139,7 +139,7 @@ def test_update_block_equals_select_based_updates_with_the_actor_computed_once()
     assert int(blocked.updates) == int(reference.updates) == 2
     for got, want in zip(jax.tree.leaves(blocked), jax.tree.leaves(reference), strict=True):
         np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-7)
-    assert set(metrics) == set(agent.metric_names)
+    assert set(metrics) == {"critic_loss", "actor_loss", "q_mean"}
 
 
 def test_update_block_skips_the_discarded_actor_gradient():

@@ -11,6 +11,9 @@ from jaxrl_hb import evaluate
 from jaxrl_hb.run import main
 from jaxrl_hb.video import read_mp4
 
+# Runs the CLI end to end (subprocesses or whole runs): `-m "not slow"` skips it.
+pytestmark = pytest.mark.slow
+
 DQN_TINY = [
     "--algo",
     "dqn",
@@ -107,7 +110,7 @@ DQN_BAD_INPUTS = [
     (["--algo", "dqn", "--lr", "0"], "lr=0.0"),
     (["--algo", "dqn", "--learning-starts", "40"], "learning-starts=40 is invalid"),
     (["--algo", "dqn", "--gamma", "0.99,1.5"], "gamma=1.5"),
-    (["--algo", "dqn", "--tau", "0.1,0.2"], "tau cannot be swept with --algo dqn"),
+    (["--algo", "dqn", "--tau", "0.1,0.2"], "--tau is a ddpg setting: --algo dqn does not use it"),
     (
         ["--algo", "dqn", "--memory-size", "10000000"],
         "memory-size=10000000: the run needs 65.8 GiB",

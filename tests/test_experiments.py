@@ -20,6 +20,9 @@ from jaxrl_hb.experiment import (
     run_argv,
 )
 
+# Runs the CLI end to end (subprocesses or whole runs): `-m "not slow"` skips it.
+pytestmark = pytest.mark.slow
+
 ROOT = os.path.join(os.path.dirname(__file__), "..", "experiments")
 FOLDERS = sorted(os.path.dirname(p) for p in glob.glob(os.path.join(ROOT, "*", "experiment.json")))
 

@@ -3,7 +3,11 @@
 import os
 
 import nbformat
+import pytest
 from nbclient import NotebookClient
+
+# Runs the CLI end to end (subprocesses or whole runs): `-m "not slow"` skips it.
+pytestmark = pytest.mark.slow
 
 NOTEBOOK = os.path.join(os.path.dirname(__file__), "..", "notebooks", "explore.ipynb")
 

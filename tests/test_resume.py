@@ -13,6 +13,9 @@ from jaxrl_hb.run import main
 
 from helpers import TINY
 
+# Runs the CLI end to end (subprocesses or whole runs): `-m "not slow"` skips it.
+pytestmark = pytest.mark.slow
+
 
 def _run(*args, timeout=600):
     cmd = [sys.executable, "-m", "jaxrl_hb.run", *TINY, *args]

@@ -15,6 +15,9 @@ from jaxrl_hb.run import main
 
 from helpers import SWEEP, TINY
 
+# Runs the CLI end to end (subprocesses or whole runs): `-m "not slow"` skips it.
+pytestmark = pytest.mark.slow
+
 
 def test_grid_order_and_lane_values():
     config = parse_config([*SWEEP, "--seed", "10"])

@@ -15,9 +15,9 @@ calls and encodes (env, step) in its frames so tests can prove the bridge never 
 repeats or reorders a step.
 """
 
-from typing import NamedTuple
-
 import numpy as np
+
+from jaxrl_hb.envs.base import HostStep
 
 FRAME_SHAPE = (84, 84)
 STACK = 4
@@ -26,19 +26,6 @@ BREAKOUT_ACTIONS = 4
 FIRE = 1
 # One seed range per lane, so lanes x envs envs all start from different games.
 SEEDS_PER_LANE = 10_000
-
-
-class HostStep(NamedTuple):
-    """One vector step as numpy arrays, leading axis [envs]."""
-
-    obs: np.ndarray  # uint8 [envs, 4, 84, 84]: stack the agent acts on next
-    reward: np.ndarray  # float32 [envs]: unclipped game reward of the step
-    terminated: np.ndarray  # bool [envs]: life lost or game over (no bootstrap)
-    truncated: np.ndarray  # bool [envs]: game cut at the frame limit (bootstrap)
-    first: np.ndarray  # bool [envs]: obs is the first of a new game
-    game_over: np.ndarray  # bool [envs]: a game ended at this step
-    game_score: np.ndarray  # float32 [envs]: its unclipped score (0 where none ended)
-    game_length: np.ndarray  # int32 [envs]: its length in agent steps (0 where none)
 
 
 def host_seeds(lane_seeds, envs_per_lane: int) -> np.ndarray:
@@ -126,6 +113,8 @@ class BreakoutHost:
     """`num_envs` Breakout games in ALE's C++ threads."""
 
     num_actions = BREAKOUT_ACTIONS
+    obs_shape = (STACK,) + FRAME_SHAPE  # the HostEnv protocol's declared step shapes
+    obs_dtype = np.uint8
 
     def __init__(
         self,
@@ -229,6 +218,8 @@ class CountingHost:
     """
 
     num_actions = BREAKOUT_ACTIONS
+    obs_shape = (STACK,) + FRAME_SHAPE
+    obs_dtype = np.uint8
 
     def __init__(self, num_envs: int, game_length: int = 7, life_every: int = 3):
         self.num_envs = num_envs

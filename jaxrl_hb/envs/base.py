@@ -1,4 +1,4 @@
-"""The functional env protocol every jaxrl_hb env follows.
+"""The env protocols: `Env` (functional, JAX) and `HostEnv` (stateful, on the host).
 
 An env is a frozen object of static settings with two pure methods,
 `reset(key) -> EnvState` and `step(state, action) -> EnvState`, both batched over
@@ -7,10 +7,12 @@ the new episode, while `state.final_obs` keeps the true next obs of the step tha
 ended, which is what replay must store.
 """
 
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import chex
+import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
 
@@ -82,3 +84,51 @@ def advance_episode_stats(
         finished_length=jnp.where(done, episode_length, 0),
     )
     return stats, done
+
+
+class HostStep(NamedTuple):
+    """One vector step of a host env as numpy arrays, leading axis [envs]."""
+
+    obs: np.ndarray  # [envs, *obs_shape] obs_dtype: what the agent acts on next
+    reward: np.ndarray  # float32 [envs]: unclipped reward of the step
+    terminated: np.ndarray  # bool [envs]: a terminal for the agent (no bootstrap)
+    truncated: np.ndarray  # bool [envs]: cut at a time limit (bootstrap)
+    first: np.ndarray  # bool [envs]: obs is the first of a new game
+    game_over: np.ndarray  # bool [envs]: a game (the scored episode) ended at this step
+    game_score: np.ndarray  # float32 [envs]: its score (0 where none ended)
+    game_length: np.ndarray  # int32 [envs]: its length in agent steps (0 where none)
+
+
+class HostEnv(Protocol):
+    """A batch of stateful envs stepped on the host (ALE), declaring its own step shapes.
+
+    The host bridge (`host.py`) builds the callback's result shapes from `obs_shape` and
+    `obs_dtype`, so it needs no knowledge of the game.
+    """
+
+    num_envs: int
+    num_actions: int
+    obs_shape: tuple[int, ...]  # one obs, without the env axis (e.g. a frame stack)
+    obs_dtype: Any  # numpy dtype of obs
+
+    def reset(self, seeds: np.ndarray) -> np.ndarray: ...
+
+    def step(self, actions: np.ndarray) -> HostStep: ...
+
+    def close(self) -> None: ...
+
+
+def host_step_shapes(env: HostEnv) -> HostStep:
+    """ShapeDtypeStructs of one HostStep of `env` (what the bridge's callback returns)."""
+    n = (env.num_envs,)
+    s = jax.ShapeDtypeStruct
+    return HostStep(
+        obs=s(n + tuple(env.obs_shape), env.obs_dtype),
+        reward=s(n, jnp.float32),
+        terminated=s(n, jnp.bool_),
+        truncated=s(n, jnp.bool_),
+        first=s(n, jnp.bool_),
+        game_over=s(n, jnp.bool_),
+        game_score=s(n, jnp.float32),
+        game_length=s(n, jnp.int32),
+    )

@@ -230,7 +230,6 @@ def make_ddpg(
         act=act,
         greedy=greedy,
         update=update,
-        metric_names=("critic_loss", "actor_loss", "q_mean"),
         update_block=update_block,
         block_size=policy_delay,
     )

@@ -119,6 +119,5 @@ def make_dqn(q_network: nn.Module, obs_example: chex.Array, num_actions: int, do
         act=act,
         greedy=greedy,
         update=update,
-        metric_names=("loss", "q_mean"),
         exploration=epsilon_at,
     )

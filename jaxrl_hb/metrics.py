@@ -1,0 +1,67 @@
+"""metrics.jsonl, read: the one reader of a run's records (plots, aggregate, resume and
+the tests use it), their grouping by lane, and the one list of plotted metrics.
+
+A record is one lane's chunk: the keys below, each agent metric its update returned,
+`eval_return` when a periodic evaluation ran, and in a sweep `lane` plus the lane's
+seed and swept values.
+"""
+
+import dataclasses
+import itertools
+import json
+
+from jaxrl_hb.config import RunConfig
+
+# Keys every record has (or may have), whatever the agent.
+STANDARD_KEYS = (
+    "env_step",
+    "episodes",
+    "episode_return",
+    "episode_length",
+    "updates",
+    "eval_return",
+    "wall_time",
+    "lane",
+)
+# A sweep lane's records carry its seed and swept values under their config names.
+CONFIG_FIELDS = frozenset(f.name for f in dataclasses.fields(RunConfig))
+# Agent metrics drawn as curves (the losses figure), in panel order; a run plots those it has.
+PLOTTED_METRICS = ("critic_loss", "actor_loss", "loss", "q_mean", "epsilon")
+
+
+def read_metrics(path: str) -> list[dict]:
+    """The records of a metrics.jsonl in file order, up to the first line that does not parse.
+
+    A run that is still training (or was killed) can leave a half-written last line; what
+    came before it is complete.
+    """
+    records = []
+    with open(path) as f:
+        for line in f:
+            if not line.strip():
+                continue
+            try:
+                records.append(json.loads(line))
+            except json.JSONDecodeError:
+                break
+    return records
+
+
+def records_until(records: list[dict], last_env_step: int) -> list[dict]:
+    """The leading records up to (and including) env step `last_env_step`."""
+    return list(itertools.takewhile(lambda r: r["env_step"] <= last_env_step, records))
+
+
+def lanes_of(records: list[dict]) -> dict[int, list[dict]]:
+    """Records per lane index, in file order; a single run (no "lane" key) is lane 0."""
+    by_lane: dict[int, list[dict]] = {}
+    for record in records:
+        by_lane.setdefault(record.get("lane", 0), []).append(record)
+    return by_lane
+
+
+def lane_label(record: dict) -> str:
+    """What sets a lane apart, from one of its records: its config values (seed and swept
+    fields), e.g. "seed=1, gamma=0.9"; "run" for a single run, whose records carry none."""
+    values = {k: v for k, v in record.items() if k in CONFIG_FIELDS}
+    return ", ".join(f"{k}={v}" for k, v in values.items()) or "run"

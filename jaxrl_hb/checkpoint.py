@@ -6,6 +6,7 @@ a one-element placeholder and rebuilt from the template on restore.
 """
 
 import os
+import shutil
 
 import jax
 import jax.numpy as jnp
@@ -54,7 +55,11 @@ def latest_step(directory: str) -> int | None:
     return steps[-1] if steps else None
 
 
-def make_manager(directory: str, max_to_keep: int = 3) -> ocp.CheckpointManager:
+# Checkpoints kept per run; the disk preflight counts these plus the one being written.
+KEPT = 3
+
+
+def make_manager(directory: str, max_to_keep: int = KEPT) -> ocp.CheckpointManager:
     options = ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, create=True)
     return ocp.CheckpointManager(os.path.abspath(directory), options=options)
 
@@ -72,6 +77,16 @@ def restore(manager: ocp.CheckpointManager, like, step: int | None = None):
     abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, target)
     stored = manager.restore(step, args=ocp.args.StandardRestore(abstract))
     return from_storable(stored, like)
+
+
+def remove_partial(directory: str) -> list[str]:
+    """Delete the `*-tmp` folders of saves that never committed; return their names."""
+    if not os.path.isdir(directory):
+        return []
+    partial = [name for name in os.listdir(directory) if "tmp" in name and not name.isdigit()]
+    for name in partial:
+        shutil.rmtree(os.path.join(directory, name), ignore_errors=True)
+    return partial
 
 
 def finished_steps(directory: str) -> list[int]:

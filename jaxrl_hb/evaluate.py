@@ -43,7 +43,7 @@ class EvalPlan:
 
 def prepare(argv) -> EvalPlan:
     """Check every input (run dir, config, checkpoint step, lane) before building anything."""
-    from jaxrl_hb import checkpoint, rundir
+    from jaxrl_hb import checkpoint, rundir, runlock
 
     args = parse_args(argv)
     config = rundir.load_config(args.run_dir, flag="run_dir")
@@ -57,6 +57,13 @@ def prepare(argv) -> EvalPlan:
     if not steps:
         raise ConfigError(f"run_dir={args.run_dir!r} has no finished checkpoint to evaluate")
     step = steps[-1] if args.step is None else args.step
+    owner = runlock.holder(args.run_dir)
+    in_flight = [name for name in os.listdir(checkpoints) if name.startswith(f"{step}.")]
+    if step not in steps and owner is not None and in_flight:
+        raise ConfigError(
+            f"step={step}: that checkpoint is still being written by the live run (pid "
+            f"{owner['pid']} on {owner['host']}); evaluate it once it is finished"
+        )
     if step not in steps:
         raise ConfigError(f"step={step} has no checkpoint in {checkpoints} (there are {steps})")
     if not 0 <= args.video_lane < len(lanes):

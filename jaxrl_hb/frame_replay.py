@@ -23,7 +23,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from jaxrl_hb.buffers import BufferState, ReplayBuffer
+from jaxrl_hb.buffers import BufferState
 from jaxrl_hb.envs.atari import FRAME_SHAPE, STACK
 from jaxrl_hb.types import Transition
 

@@ -8,10 +8,10 @@ be vmapped, so the loop calls it once per vector step with all lanes' envs folde
 its batch (`[lanes * envs]`), outside any vmap.
 
 Why io_callback rather than ALE's own XLA FFI (`AtariVectorEnv.xla()`): the FFI is faster
-per env step (4,060 vs 2,270 agent steps/s measured here, BENCHMARKS.md), but a DQN update costs ~10x an env
-step on CPU, so the bridge is a few percent of a training step; the callback keeps game
-score, life and reset bookkeeping in plain numpy, works with any host env (the counting
-fake in tests included) and needs no NEXT_STEP-specific handle threading.
+per env step (4,060 vs 2,270 agent steps/s measured here, BENCHMARKS.md), but a DQN
+update costs ~10x an env step on CPU, so the bridge is a few percent of a training step;
+the callback keeps game score, life and reset bookkeeping in plain numpy, works with any
+host env (the counting fake in tests included) and needs no NEXT_STEP-specific handle threading.
 `benchmarks/breakout_bridge.py` measures both.
 """
 

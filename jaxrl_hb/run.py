@@ -7,7 +7,9 @@ command that resumes; `--resume DIR` continues bit-identically from the last che
 """
 
 import dataclasses
+import errno
 import functools
+import logging
 import os
 import signal
 import sys
@@ -19,6 +21,7 @@ from jaxrl_hb.memory import check_memory
 
 EXIT_BAD_INPUT = 2
 EXIT_NON_FINITE = 3
+EXIT_WRITE_FAILED = 4  # a checkpoint or metrics write failed (full disk, I/O error)
 EXIT_INTERRUPTED = 130
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -46,13 +49,29 @@ def prepare(argv=None) -> Plan:
         memory = check_memory(config, len(lanes))
         out = config.out or rundir.default_out(config)
         rundir.check_out(out, config.force)
+        check_run_dir(out, "out", memory)
         return Plan(config, out, resume=False, lanes=tuple(lanes), memory=memory)
     config = validate(dataclasses.replace(config, **overrides, out=resume_dir))
     lanes = validate_sweep(config)
     memory = check_memory(config, len(lanes))
     if checkpoint.latest_step(os.path.join(resume_dir, rundir.CHECKPOINT_DIR)) is None:
         raise ConfigError(f"resume={resume_dir!r} has no finished checkpoint to resume from")
+    check_run_dir(resume_dir, "resume", memory)
     return Plan(config, resume_dir, resume=True, lanes=tuple(lanes), memory=memory)
+
+
+def check_run_dir(path: str, flag: str, memory: dict) -> None:
+    """The run directory can be written, no live run holds it, and its filesystem has room
+    for the checkpoints of a full replay (the memory estimate: the state a checkpoint holds)."""
+    from jaxrl_hb import checkpoint, rundir, runlock
+
+    rundir.check_writable(path, flag)
+    runlock.refuse_if_live(path, flag)
+    rundir.check_disk(path, sum(memory.values()), checkpoint.KEPT, flag)
+
+
+class WriteFailure(RuntimeError):
+    """A checkpoint or metrics write failed; the message says what, where and what is kept."""
 
 
 class NonFiniteError(RuntimeError):
@@ -159,6 +178,9 @@ class Session:
     writer: object  # logging.MetricsWriter
     first_chunk: int
     start: float  # perf_counter origin of wall_time (earlier legs of a resumed run included)
+    lock: object = None  # runlock.RunLock held by the leader
+    pending: int | None = None  # env step of the last checkpoint started (maybe in flight)
+    failed: bool = False  # a write failed (`write_failure`): the run is stopping
 
 
 def run_label(config: RunConfig, num_lanes: int) -> str:
@@ -170,7 +192,7 @@ def run_label(config: RunConfig, num_lanes: int) -> str:
 def open_run(plan: Plan) -> Session:
     """Build the runtime and the state (fresh, or restored from the run's checkpoint), make
     or reopen the run directory and report the run's shape; nothing has trained yet."""
-    from jaxrl_hb import checkpoint, rundir
+    from jaxrl_hb import checkpoint, rundir, runlock
     from jaxrl_hb.algos import ALGOS
     from jaxrl_hb.config import lane_keys, stack_lanes
     from jaxrl_hb.distributed import Host
@@ -183,7 +205,19 @@ def open_run(plan: Plan) -> Session:
     progress = Progress(
         config.num_chunks * config.env_steps_per_chunk, label, quiet=not host.leader
     )
-    runtime = ALGOS[config.algo].build_runtime(shared, lanes)
+    # One writer per run directory: taken before anything in it is touched.
+    lock = runlock.RunLock(out) if host.leader else None
+    if lock is not None and lock.stale:
+        progress.say(
+            f"took over {runlock.LOCK_FILE} left by pid {lock.stale.get('pid')} on "
+            f"{lock.stale.get('host')} (that run was killed)"
+        )
+    try:
+        runtime = ALGOS[config.algo].build_runtime(shared, lanes)
+    except BaseException:
+        if lock is not None:
+            lock.release()
+        raise
     # Every lane is one slice of a vmap; a single run is a sweep of one lane.
     hparams = stack_lanes(lanes)
     train_keys, eval_keys = lane_keys(lanes)
@@ -208,6 +242,8 @@ def open_run(plan: Plan) -> Session:
             manager = checkpoint.make_manager(os.path.join(out, rundir.CHECKPOINT_DIR))
     except BaseException:
         runtime.close()
+        if lock is not None:
+            lock.release()
         raise
     writer = MetricsWriter(
         os.path.join(out, rundir.METRICS_FILE),
@@ -228,6 +264,7 @@ def open_run(plan: Plan) -> Session:
         writer,
         first_chunk,
         time.perf_counter() - elapsed_before,
+        lock,
     )
     report_start(session)
     return session
@@ -288,7 +325,6 @@ def chunk_records(session: Session, chunk_index: int, metrics) -> list[dict]:
 def run_chunks(session: Session) -> int | None:
     """Train chunk by chunk to the end: None when done, EXIT_INTERRUPTED after a signal
     (checkpoint saved); a non-finite chunk raises NonFiniteError, saving nothing of it."""
-    from jaxrl_hb import checkpoint
     from jaxrl_hb.logging import lane_mean
 
     config, out, host = session.plan.config, session.plan.out, session.host
@@ -299,7 +335,7 @@ def run_chunks(session: Session) -> int | None:
         metrics = host.fetch(metrics)
         bad = first_non_finite(metrics, session.state.agent, len(session.plan.lanes))
         if bad is not None:
-            session.manager.wait_until_finished()
+            wait_for_checkpoint(session)
             kept = session.manager.latest_step()
             raise NonFiniteError(
                 f"non-finite {bad} in the chunk ending at env step "
@@ -308,15 +344,15 @@ def run_chunks(session: Session) -> int | None:
                 + f" in {out}; lower the learning rates and start again"
             )
         records = chunk_records(session, chunk_index, metrics)
+        step = records[0]["env_step"]
         if config.video_every and (chunk_index + 1) % config.video_every == 0:
-            record_video(session, records[0]["env_step"])
-        for record in records:
-            session.writer.write(record)
+            warn_on_failure(session, "the video", record_video, session, step)
+        write_records(session, records, step)
         session.progress.update(lane_mean(records))
         last = chunk_index == config.num_chunks - 1
         stopping = host.agree(stop.signal_name is not None)  # a signal to any host stops all
         if (chunk_index + 1) % config.checkpoint_every == 0 or last or stopping:
-            checkpoint.save(session.manager, records[0]["env_step"], session.state)
+            save_checkpoint(session, step)
         if stopping and not last:
             session.progress.say(
                 f"stopped at env step {records[0]['env_step']:,}; checkpoint saved. "
@@ -327,20 +363,109 @@ def run_chunks(session: Session) -> int | None:
     return None
 
 
+def write_failure(session: Session, what: str, err: Exception) -> "WriteFailure":
+    """Stop cleanly after a failed write: orbax's threads shut down, the partial checkpoint
+    removed, metrics.jsonl cut back to the last good checkpoint (so `--resume` continues
+    exactly); returns the one-line error naming what failed and what is kept."""
+    from jaxrl_hb import checkpoint, rundir
+
+    out = session.plan.out
+    # The manager is not closed: closing it shuts orbax's event loop while tensorstore
+    # still calls back into it, which prints a traceback per callback. Waiting settles
+    # the failed save; the process then exits without collecting it (run.py __main__).
+    session.failed = True
+    for settle in (session.manager.wait_until_finished, session.writer.close):
+        try:
+            settle()
+        except Exception:  # the same fault again; the run is stopping either way
+            pass
+    checkpoints = os.path.join(out, rundir.CHECKPOINT_DIR)
+    checkpoint.remove_partial(checkpoints)
+    kept = checkpoint.latest_step(checkpoints)
+    try:
+        rundir.truncate_metrics(out, kept if kept is not None else -1)
+        cut = " and metrics.jsonl is cut back to it"
+    except OSError:
+        cut = ""
+    reason = os_reason(err)
+    kept_text = (
+        f"the last good checkpoint (env step {kept:,}) is kept{cut}; "
+        f"free space and resume with: python -m jaxrl_hb.run --resume {out}"
+        if kept is not None
+        else "no checkpoint was written yet; free space and start the run again"
+    )
+    return WriteFailure(f"writing {what} failed ({reason}); {kept_text}")
+
+
+# The OS errors a write can end with; orbax wraps them in long tensorstore messages.
+WRITE_ERRORS = (errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.EACCES, errno.EPERM, errno.EROFS)
+
+
+def os_reason(err: Exception) -> str:
+    """The OS's words for why a write failed ("No space left on device"), found in the
+    exception or in the message orbax wrapped it in; else the message's first line."""
+    if isinstance(err, OSError) and err.strerror:
+        return err.strerror
+    text = str(err)
+    for code in WRITE_ERRORS:
+        if os.strerror(code) in text:
+            return os.strerror(code)
+    lines = text.strip().splitlines()
+    return f"{type(err).__name__}: {(lines[0] if lines else '')[:160]}"
+
+
+def write_records(session: Session, records: list[dict], step: int) -> None:
+    try:
+        for record in records:
+            session.writer.write(record)
+    except OSError as err:
+        raise write_failure(session, f"metrics at env step {step:,}", err) from None
+
+
+def wait_for_checkpoint(session: Session) -> None:
+    """Block until the checkpoint in flight is on disk; its failure stops the run."""
+    try:
+        session.manager.wait_until_finished()
+    except Exception as err:  # orbax raises many types (ENOSPC arrives wrapped)
+        step = f" at env step {session.pending:,}" if session.pending is not None else ""
+        raise write_failure(session, f"the checkpoint{step}", err) from None
+
+
+def save_checkpoint(session: Session, step: int) -> None:
+    """Start an (async) checkpoint of the whole state at `step`, once the previous one is
+    known to be on disk, so a failure is reported with the step that failed."""
+    from jaxrl_hb import checkpoint
+
+    if session.pending is not None:
+        wait_for_checkpoint(session)
+    try:
+        checkpoint.save(session.manager, step, session.state)
+    except Exception as err:
+        raise write_failure(session, f"the checkpoint at env step {step:,}", err) from None
+    session.pending = step
+
+
+def warn_on_failure(session: Session, what: str, fn, *args):
+    """fn(*args), or a one-line warning if it fails: plots and videos never end a run."""
+    try:
+        return fn(*args)
+    except Exception as err:
+        session.progress.say(f"warning: {what} failed ({type(err).__name__}: {err}); going on")
+        return None
+
+
 def close_writers(session: Session) -> None:
     """Wait for checkpoints in flight, close metrics, and redraw the run's plots."""
     from jaxrl_hb import rundir
     from jaxrl_hb.metrics import read_metrics
     from jaxrl_hb.plots import plot_run
 
-    session.manager.wait_until_finished()
+    wait_for_checkpoint(session)
     session.writer.close()
     if session.host.leader and os.path.exists(session.writer.path):
-        plot_run(
-            read_metrics(session.writer.path),
-            os.path.join(session.plan.out, rundir.PLOTS_DIR),
-            session.label,
-        )
+        plots = os.path.join(session.plan.out, rundir.PLOTS_DIR)
+        records = read_metrics(session.writer.path)
+        warn_on_failure(session, "drawing the plots", plot_run, records, plots, session.label)
 
 
 def finish(session: Session) -> int:
@@ -358,8 +483,9 @@ def finish(session: Session) -> int:
     train_seconds = time.perf_counter() - session.start
     final_step = int(host.fetch(session.state.env_steps)[0])
     if config.video_every:
-        path = record_video(session, final_step)
-        session.progress.say(f"video of lane 0 -> {path}")
+        path = warn_on_failure(session, "the video", record_video, session, final_step)
+        if path is not None:
+            session.progress.say(f"video of lane 0 -> {path}")
     session.progress.say(f"evaluating {config.eval_episodes} greedy episodes per lane...")
     evaluate = session.runtime.policy.evaluate
     returns, lengths = host.fetch(evaluate(session.state.agent, session.eval_keys))
@@ -370,10 +496,14 @@ def finish(session: Session) -> int:
     )
     if not host.leader:
         return 0
-    rundir.write_json(os.path.join(out, rundir.EVAL_FILE), result)
+    try:
+        rundir.write_json(os.path.join(out, rundir.EVAL_FILE), result)
+    except OSError as err:
+        raise write_failure(session, rundir.EVAL_FILE, err) from None
     if len(lanes) > 1:
         # Sweeps and multi-seed runs: per-value means with bootstrap intervals.
-        for line in aggregate_run(out)["table"].splitlines():
+        summary = warn_on_failure(session, "the sweep summary", aggregate_run, out)
+        for line in (summary or {"table": ""})["table"].splitlines():
             session.progress.say(line)
     session.progress.say(
         f"done in {train_seconds:.0f}s: greedy return {result['return_mean']:.1f} "
@@ -392,12 +522,23 @@ def train_run(plan: Plan) -> int:
         close_writers(session)
         return code if code is not None else finish(session)
     finally:
-        session.manager.wait_until_finished()
-        session.writer.close()
-        session.runtime.close()
+        closers = [session.writer.close, session.runtime.close]
+        if not session.failed:  # see write_failure: a failed manager is left to the exit
+            closers.insert(0, session.manager.close)
+        for close in closers:
+            try:
+                close()
+            except Exception:  # already reported (a failed write closes these first)
+                pass
+        if session.lock is not None:
+            session.lock.release()
 
 
 def main(argv=None) -> int:
+    # orbax logs a failed save's every thread as an ERROR with its traceback (hundreds of
+    # lines on a full disk); the same failure reaches us as an exception and is reported
+    # in one line (`write_failure`), so only orbax's CRITICAL records are shown.
+    logging.getLogger("absl").setLevel(logging.CRITICAL)
     # Handlers installed by a run are undone afterwards, for callers that run in-process.
     previous = {sig: signal.getsignal(sig) for sig in STOP_SIGNALS}
     try:
@@ -408,10 +549,21 @@ def main(argv=None) -> int:
     except NonFiniteError as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_NON_FINITE
+    except WriteFailure as err:
+        print(f"error: {err}", file=sys.stderr)
+        return EXIT_WRITE_FAILED
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_code = main()
+    if exit_code == EXIT_WRITE_FAILED:
+        # orbax leaves the asyncio tasks of a failed save behind; collected at interpreter
+        # exit, each prints a traceback under the one-line error. Everything worth keeping
+        # is closed and on disk by now, so leave without that clean-up.
+        sys.stderr.flush()
+        sys.stdout.flush()
+        os._exit(exit_code)
+    sys.exit(exit_code)

@@ -9,7 +9,8 @@ One *period* is `steps_per_period` vector steps (act, host step, replay write) f
 by `updates_per_period` gradient updates, so that there is one update per
 `train_frequency` agent steps in every lane. A chunk is a `lax.scan` over
 `periods_per_chunk` periods with `unroll` of them unrolled: on XLA CPU a convolution
-inside a loop body runs ~10x slower (jax-ml/jax#12868; BENCHMARKS.md), and unrolling takes it out of the loop.
+inside a loop body runs ~10x slower (jax-ml/jax#12868; BENCHMARKS.md), and unrolling
+takes it out of the loop.
 
 `run_chunk(state, hparams, learn)` compiles twice at most: `learn=False` collects only
 (before every lane's `learning_starts`), so the warm-up does not pay for updates that a

@@ -116,7 +116,10 @@ def build_runtime(config, lanes: list) -> Runtime:
 
     def run_chunk(state, hparams):
         # Warm-up chunks (no lane reaches learning_starts in them) compile without updates.
-        chunk_end = int(jax.device_get(state.env_steps).max()) + env_steps_per_chunk(config)
+        # Every lane has taken the same steps; read this process's shard (in a multi-host
+        # run the whole array is not addressable here).
+        steps = state.env_steps.addressable_shards[0].data
+        chunk_end = int(jax.device_get(steps).max()) + env_steps_per_chunk(config)
         return chunk_fns[chunk_end >= first_update_step](state, hparams)
 
     return Runtime(

@@ -1,0 +1,187 @@
+"""Faults from the machine, not the user: an unwritable or too small run directory is
+refused before the run starts; a write that fails mid-run stops it cleanly (exit 4, one
+line, the last good checkpoint kept, metrics cut back to it) and `--resume` then finishes
+it bit-identically; one writer per run directory."""
+
+import errno
+import json
+import os
+import shutil
+import subprocess
+
+import pytest
+
+from jaxrl_hb import evaluate, runlock
+from jaxrl_hb.run import EXIT_WRITE_FAILED, main
+
+from helpers import TINY
+
+# Trains tiny runs in-process through the CLI's main.
+pytestmark = pytest.mark.slow
+
+
+def _records(run_dir):
+    lines = (run_dir / "metrics.jsonl").read_text().splitlines()
+    return [{k: v for k, v in json.loads(line).items() if k != "wall_time"} for line in lines]
+
+
+def _returns(run_dir):
+    return json.loads((run_dir / "eval.json").read_text())["returns"]
+
+
+def _error_line(capsys) -> str:
+    err = capsys.readouterr().err
+    assert "Traceback" not in err, err[-3000:]
+    errors = [line for line in err.splitlines() if line.startswith("error: ")]
+    assert len(errors) == 1, err[-3000:]
+    return errors[0]
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    out = tmp_path_factory.mktemp("faults") / "full"
+    assert main([*TINY, "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture
+def small_fs(tmp_path):
+    """mount(size) -> a fresh tmpfs of `size` under tmp_path (skipped where mounting is
+    not allowed: it needs root, which CI has)."""
+    mounted = []
+
+    def mount(size: str, options: str = ""):
+        point = tmp_path / f"fs{len(mounted)}"
+        point.mkdir()
+        opts = f"size={size}" + (f",{options}" if options else "")
+        proc = subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", opts, "tmpfs", str(point)], capture_output=True
+        )
+        if proc.returncode != 0:
+            pytest.skip(f"cannot mount a tmpfs here: {proc.stderr.decode().strip()[:200]}")
+        mounted.append(point)
+        return point
+
+    yield mount
+    for point in mounted:
+        subprocess.run(["umount", "-l", str(point)], capture_output=True)
+
+
+def _assert_stopped_cleanly(out, kept_step: int, line: str):
+    assert f"the last good checkpoint (env step {kept_step}) is kept" in line, line
+    assert f"resume with: python -m jaxrl_hb.run --resume {out}" in line, line
+    assert _records(out)[-1]["env_step"] == kept_step  # metrics cut back to the checkpoint
+    leftovers = [n for n in os.listdir(out / "checkpoints") if not n.isdigit()]
+    assert leftovers == [], leftovers  # the partial *-tmp checkpoint is gone
+    assert not (out / runlock.LOCK_FILE).exists()
+
+
+def test_an_injected_enospc_stops_cleanly_and_resume_finishes_bit_identically(
+    uninterrupted, tmp_path, monkeypatch, capsys
+):
+    from jaxrl_hb import checkpoint
+
+    real_save, calls = checkpoint.save, []
+
+    def failing_save(manager, step, state):
+        calls.append(step)
+        if len(calls) == 2:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real_save(manager, step, state)
+
+    out = tmp_path / "run"
+    monkeypatch.setattr(checkpoint, "save", failing_save)
+    assert main([*TINY, "--out", str(out)]) == EXIT_WRITE_FAILED
+    line = _error_line(capsys)
+    assert line.startswith("error: writing the checkpoint at env step 80 failed (No space left")
+    _assert_stopped_cleanly(out, 40, line)
+
+    monkeypatch.setattr(checkpoint, "save", real_save)
+    assert main(["--resume", str(out)]) == 0
+    assert _records(out) == _records(uninterrupted)
+    assert _returns(out) == _returns(uninterrupted)
+
+
+def _fill(directory):
+    """Write zeros under `directory` until its filesystem is full."""
+    block = b"\0" * 65536
+    with open(os.path.join(directory, "ballast"), "wb") as f:
+        try:
+            while True:
+                f.write(block)
+                f.flush()
+        except OSError as err:
+            assert err.errno == errno.ENOSPC
+
+
+def test_a_disk_that_fills_mid_run_stops_it_cleanly_and_resume_finishes_it(
+    uninterrupted, small_fs, monkeypatch, capsys
+):
+    from jaxrl_hb import run
+
+    disk = small_fs("24m")
+    out = disk / "run"
+    real_write = run.write_records
+
+    def write_then_fill(session, records, step):
+        real_write(session, records, step)
+        if step == 60:  # after the checkpoint at 40 is on disk: something else fills it
+            session.manager.wait_until_finished()
+            _fill(disk)
+
+    monkeypatch.setattr(run, "write_records", write_then_fill)
+    assert main([*TINY, "--out", str(out)]) == EXIT_WRITE_FAILED
+    line = _error_line(capsys)
+    assert "failed (No space left on device); " in line, line
+    _assert_stopped_cleanly(out, 40, line)
+
+    os.remove(disk / "ballast")
+    monkeypatch.setattr(run, "write_records", real_write)
+    assert main(["--resume", str(out)]) == 0
+    assert _records(out) == _records(uninterrupted)
+    assert _returns(out) == _returns(uninterrupted)
+
+
+def test_a_filesystem_too_small_for_the_checkpoints_is_refused_before_start(small_fs, capsys):
+    disk = small_fs("256k")
+    assert main([*TINY, "--out", str(disk / "run")]) == 2
+    line = _error_line(capsys)
+    assert "needs ~" in line and "for 4 checkpoints (3 kept + 1 being written)" in line, line
+    assert "free on" in line and not (disk / "run").exists()
+
+
+def test_an_unwritable_out_is_refused_in_one_line(small_fs, capsys):
+    assert main([*TINY, "--out", "/proc/x"]) == 2
+    assert "out='/proc/x' cannot be created or written" in _error_line(capsys)
+    read_only = small_fs("1m", "ro")
+    assert main([*TINY, "--out", str(read_only / "run")]) == 2
+    line = _error_line(capsys)
+    assert "cannot be created or written (Read-only file system" in line, line
+
+
+def test_one_writer_per_run_directory(uninterrupted, tmp_path, capsys):
+    run_dir = tmp_path / "live"
+    shutil.copytree(uninterrupted, run_dir)
+    lock = runlock.RunLock(str(run_dir))  # as a live run holds it
+    try:
+        held_by = f"is in use by a live run (pid {os.getpid()} on "
+        assert main(["--resume", str(run_dir)]) == 2
+        assert held_by in _error_line(capsys)
+        assert main([*TINY, "--out", str(run_dir), "--force"]) == 2
+        assert held_by in _error_line(capsys)
+        assert (run_dir / "eval.json").exists()  # nothing of the live run was touched
+        (run_dir / "checkpoints" / "120.orbax-checkpoint-tmp-1").mkdir()
+        assert evaluate.main([str(run_dir), "--step", "120", "--no-video"]) == 2
+        assert "still being written by the live run" in _error_line(capsys)
+    finally:
+        lock.release()
+    assert runlock.holder(str(run_dir)) is None and not (run_dir / runlock.LOCK_FILE).exists()
+
+
+def test_a_stale_lock_of_a_killed_run_is_taken_over(tmp_path):
+    (tmp_path / runlock.LOCK_FILE).write_text(json.dumps({"pid": 999999, "host": "gone"}))
+    assert runlock.holder(str(tmp_path)) is None  # no live process holds it
+    lock = runlock.RunLock(str(tmp_path))
+    assert lock.stale == {"pid": 999999, "host": "gone"}
+    assert json.loads((tmp_path / runlock.LOCK_FILE).read_text())["pid"] == os.getpid()
+    lock.release()

@@ -1,172 +1,213 @@
-"""Learning benchmark: an algorithm's default preset for N env steps, several seeds.
+"""Learning benchmark: one preset for N env steps on several seeds, drawn beside the
+published anchors.
 
 DDPG on MJX Hopper-v5 or DQN on ALE Breakout. The seeds train as lanes of one
 `python -m jaxrl_hb.run --seeds N` (its metrics.jsonl streams as it goes, one record per
-lane per chunk, with a greedy eval every `--eval-every` chunks). At the end (or whenever
-rerun with --summarize, e.g. while it still runs) it prints the final greedy return per
-seed and across seeds and writes benchmarks/results/learning_<algo>.json.
+lane per chunk, with a greedy eval every `--eval-every` chunks) in
+benchmarks/results/learning_<algo>/<name>/. At the end, or whenever rerun with
+--summarize (e.g. while it still runs), it prints each seed's greedy curve and the mean
+with a 95% bootstrap interval, and writes learning_<algo>_<name>.json and .png. Flags
+it does not know go to `jaxrl_hb.run` (e.g. --batch-size 128). --resume continues the
+run (to a larger --total-steps) from its last checkpoint.
 
-    python benchmarks/learning.py --algo ddpg --seeds 3 --total-steps 1000000
-    python benchmarks/learning.py --algo dqn --seeds 2 --total-steps 400000 --eval-every 400
-    python benchmarks/learning.py --algo dqn --seeds 2 --summarize
+    python benchmarks/learning.py --algo ddpg --name td3-b128 --seeds 3 --total-steps 300000 \\
+        --eval-every 1 --steps-per-chunk 625 --batch-size 128
+    python benchmarks/learning.py --algo ddpg --name td3-b128 --resume --total-steps 1000000
+    python benchmarks/learning.py --algo ddpg --name td3-b128 --summarize
 """
 
 import argparse
 import json
 import os
-import platform
 import subprocess
 import sys
 
 import numpy as np
 
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from benchmarks.common import hardware  # noqa: E402
+from jaxrl_hb.aggregate import bootstrap_ci  # noqa: E402
+from jaxrl_hb.metrics import lanes_of, read_metrics  # noqa: E402
+
 ENV_OF = {"ddpg": "hopper", "dqn": "breakout"}
-# Reference lines drawn on the learning curve: (label, return).
-REFERENCE_LINES = {
-    "ddpg": [],
-    "dqn": [("random agent ~1.7", 1.7), ("paper ~2 (Fig. 3)", 2.0)],
-}
+RESULTS = os.path.join("benchmarks", "results")
+# Published anchors (their papers' tables and the projects' result files; README cites
+# them): label -> {env step: mean return}, and the spread where one is published.
 ANCHORS = {
-    "ddpg": "anchor: CleanRL JAX DDPG 1208 +- 659 at 1M steps",
-    "dqn": "anchors: random agent ~1.7, the paper ~2 bricks per episode, "
-    "CleanRL JAX DQN 377.8 at 10M steps",
+    "ddpg": {
+        "TD3 (Fujimoto et al., 10 seeds)": {100_000: 660, 300_000: 2410, 1_000_000: 3391},
+        "CleanRL TD3": {100_000: 300, 300_000: 1400, 1_000_000: 3135},
+        "CleanRL DDPG": {100_000: 280, 300_000: 1000, 1_000_000: 1577},
+    },
+    "dqn": {
+        "random agent": {0: 1.7, 10_000_000: 1.7},
+        "the paper (Fig. 3)": {0: 2.0, 10_000_000: 2.0},
+        "DrQ(epsilon) at 100k": {100_000: 16.1},
+    },
 }
+SPREAD = {"TD3 (Fujimoto et al., 10 seeds)": {100_000: 752, 300_000: 900, 1_000_000: 378}}
 
 
-def run_dir(algo: str) -> str:
-    # DDPG's results predate the algo flag and keep their folder name.
-    return os.path.join("benchmarks", "results", f"learning_{algo}", "sweep")
+def run_dir(algo: str, name: str) -> str:
+    return os.path.join(RESULTS, f"learning_{algo}", name)
 
 
-def summarize(algo, seeds, total_steps) -> dict:
-    RUN_DIR = run_dir(algo)  # noqa: N806
-    path = os.path.join(RUN_DIR, "metrics.jsonl")
-    all_records = [json.loads(line) for line in open(path) if line.strip()]
-    final_path = os.path.join(RUN_DIR, "eval.json")
-    finals = json.load(open(final_path))["lanes"] if os.path.exists(final_path) else None
+def eval_curves(records: list[dict]) -> dict[int, list[tuple[int, float]]]:
+    """Per lane: [(env_step, greedy return)] of its periodic evaluations."""
+    return {
+        lane: [(r["env_step"], r["eval_return"]) for r in rows if "eval_return" in r]
+        for lane, rows in lanes_of(records).items()
+    }
+
+
+def mean_curve(curves: dict) -> list[dict]:
+    """At every env step all lanes evaluated: mean and 95% bootstrap interval over seeds."""
+    by_step: dict[int, list[float]] = {}
+    for points in curves.values():
+        for step, value in points:
+            by_step.setdefault(step, []).append(value)
+    out = []
+    for step in sorted(by_step):
+        values = by_step[step]
+        if len(values) == len(curves):
+            center, low, high = (float(x) for x in bootstrap_ci(np.asarray(values)))
+            out.append({"env_step": step, "mean": center, "low": low, "high": high})
+    return out
+
+
+def summarize(algo: str, name: str) -> dict:
+    directory = run_dir(algo, name)
+    records = read_metrics(os.path.join(directory, "metrics.jsonl"))
+    config = json.load(open(os.path.join(directory, "config.json")))
+    curves = eval_curves(records)
+    mean = mean_curve(curves)
     per_seed = {}
-    for lane, seed in enumerate(seeds):
-        records = [r for r in all_records if r.get("lane", 0) == lane]
-        if not records:
-            continue
-        evals = [(r["env_step"], r["eval_return"]) for r in records if "eval_return" in r]
-        per_seed[seed] = {
-            "env_steps_reached": records[-1]["env_step"],
-            "wall_time_s": records[-1]["wall_time"],
-            "final_greedy_return": finals[lane]["return_mean"] if finals else None,
-            "last_periodic_eval": evals[-1] if evals else None,
-            "eval_curve": evals,
+    for lane, points in curves.items():
+        rows = lanes_of(records)[lane]
+        values = [v for _, v in points]
+        per_seed[config["seed"] + lane] = {
+            "env_steps_reached": rows[-1]["env_step"],
+            "wall_time_s": rows[-1]["wall_time"],
+            "best": max(values) if values else None,
+            "last": values[-1] if values else None,
+            "last_over_best": values[-1] / max(values) if values and max(values) > 0 else None,
+            "eval_curve": points,
         }
-    finals = [
-        v["final_greedy_return"] for v in per_seed.values() if v["final_greedy_return"] is not None
-    ]
     summary = {
         "command": " ".join(sys.argv),
-        "total_steps": total_steps,
-        "hardware": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores",
+        "run_dir": directory,
+        "hardware": hardware(),
+        "config": {k: config[k] for k in ("preset", "batch_size", "total_steps", "seeds")},
+        "mean_curve": mean,
         "per_seed": per_seed,
-        "final_mean": float(np.mean(finals)) if finals else None,
-        "final_std": float(np.std(finals)) if finals else None,
+        "anchors": {label: points for label, points in ANCHORS[algo].items()},
     }
     for seed, v in per_seed.items():
         print(
-            f"seed {seed}: reached {v['env_steps_reached']:,} steps in "
-            f"{v['wall_time_s'] / 60:.0f} min; final greedy {v['final_greedy_return']}; "
-            f"last periodic eval {v['last_periodic_eval']}"
+            f"seed {seed}: {v['env_steps_reached']:,} steps in {v['wall_time_s'] / 60:.0f} min; "
+            f"last greedy {v['last']:.1f}, best {v['best']:.1f}"
         )
-    if finals:
+    for point in mean[-3:]:
         print(
-            f"final greedy return over {len(finals)} seeds: "
-            f"{summary['final_mean']:.1f} +- {summary['final_std']:.1f} ({ANCHORS[algo]})"
+            f"mean greedy return at {point['env_step']:,}: {point['mean']:.1f} "
+            f"(95% CI {point['low']:.1f}-{point['high']:.1f}, {len(curves)} seeds)"
         )
-    with open(os.path.join("benchmarks", "results", f"learning_{algo}.json"), "w") as f:
+    path = os.path.join(RESULTS, f"learning_{algo}_{name}.json")
+    with open(path, "w") as f:
         json.dump(summary, f, indent=2)
-    figure = plot_learning(algo, all_records, per_seed)
-    print(f"learning curve -> {figure}")
+    print(f"summary -> {path}\nlearning curve -> {plot_learning(algo, name, curves, mean)}")
     return summary
 
 
-def plot_learning(algo: str, records: list[dict], per_seed: dict, window: int = 50) -> str:
-    """Greedy-eval and training-return curves per seed, with the reference lines.
-
-    The training curve is a running mean over the last `window` chunks that ended an
-    episode (game score for Breakout, episode return for Hopper).
-    """
+def plot_learning(algo: str, name: str, curves: dict, mean: list[dict]) -> str:
+    """Each seed's greedy curve, their mean with a 95% interval, and the anchors."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (greedy, training) = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
-    for lane, (seed, values) in enumerate(per_seed.items()):
-        steps, returns = (
-            zip(*values["eval_curve"], strict=True) if values["eval_curve"] else ((), ())
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for points in curves.values():
+        if points:
+            ax.plot(*zip(*points, strict=True), color="C0", alpha=0.3, lw=1)
+    if mean:
+        steps = [p["env_step"] for p in mean]
+        ax.fill_between(steps, [p["low"] for p in mean], [p["high"] for p in mean], alpha=0.2)
+        ax.plot(
+            steps,
+            [p["mean"] for p in mean],
+            color="C0",
+            lw=2,
+            label=f"jaxrl_hb {name}: mean of {len(curves)} seeds, 95% CI",
         )
-        greedy.plot(steps, returns, "o-", label=f"seed {seed}")
-        done = [
-            r for r in records if r.get("lane", 0) == lane and r.get("episode_return") is not None
-        ]
-        scores = np.array([r["episode_return"] for r in done])
-        if len(scores):
-            kernel = np.ones(min(window, len(scores))) / min(window, len(scores))
-            smooth = np.convolve(scores, kernel, mode="valid")
-            training.plot(
-                [r["env_step"] for r in done][len(scores) - len(smooth) :],
-                smooth,
-                label=f"seed {seed}",
-            )
-    for axis in (greedy, training):
-        for (label, value), style in zip(REFERENCE_LINES[algo], ("--", ":"), strict=False):
-            axis.axhline(value, color="grey", linestyle=style, label=label)
-        axis.set_xlabel("agent steps" if algo == "dqn" else "env steps")
-        axis.grid(alpha=0.3)
-        axis.legend(fontsize=8)
-    unit = "game score (5 lives, unclipped)" if algo == "dqn" else "episode return"
-    greedy.set_ylabel(unit)
-    greedy.set_title(
-        "greedy evaluation (10 games, epsilon 0.01)" if algo == "dqn" else "greedy evaluation"
-    )
-    training.set_title(f"training, running mean of {window} chunks' episodes")
-    fig.suptitle(f"{algo.upper()} on {ENV_OF[algo]}: learning curve")
+    last_step = max((p["env_step"] for p in mean), default=1)
+    for (label, points), color in zip(ANCHORS[algo].items(), ("C3", "C2", "C1"), strict=False):
+        # The anchors up to 300k (this benchmark's first target), and 1M once a run is long.
+        xs = [s for s in sorted(points) if s <= max(300_000, 1.05 * last_step)] or sorted(points)
+        ys = [points[s] for s in xs]
+        errors = [SPREAD.get(label, {}).get(s, 0) for s in xs]
+        ax.errorbar(
+            xs,
+            ys,
+            yerr=errors if any(errors) else None,
+            fmt="s--",
+            color=color,
+            capsize=3,
+            label=label,
+            alpha=0.8,
+        )
+    ax.set_xlabel("agent steps" if algo == "dqn" else "env steps")
+    ax.set_ylabel("game score (10 games)" if algo == "dqn" else "greedy return (10 episodes)")
+    ax.set_title(f"{algo.upper()} on {ENV_OF[algo]}: greedy evaluation")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
     fig.tight_layout()
-    path = os.path.join("benchmarks", "results", f"learning_{algo}.png")
-    fig.savefig(path, dpi=80)
+    path = os.path.join(RESULTS, f"learning_{algo}_{name}.png")
+    fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
 
 
 def main():
-    parser = argparse.ArgumentParser()
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--algo", choices=sorted(ENV_OF), default="ddpg")
+    parser.add_argument("--name", default="sweep", help="the run's folder and result files")
     parser.add_argument("--seeds", type=int, default=3, help="seeds 0..N-1, as vmapped lanes")
-    parser.add_argument("--total-steps", type=int, default=1_000_000)
+    parser.add_argument("--total-steps", type=int, default=300_000)
     parser.add_argument("--eval-every", type=int, default=10)
+    parser.add_argument("--resume", action="store_true", help="continue the run to --total-steps")
     parser.add_argument("--summarize", action="store_true")
     args, extra = parser.parse_known_args()
-    RUN_DIR = run_dir(args.algo)  # noqa: N806
+    directory = run_dir(args.algo, args.name)
     if not args.summarize:
-        os.makedirs(os.path.dirname(RUN_DIR), exist_ok=True)
-        cmd = [
-            sys.executable,
-            "-m",
-            "jaxrl_hb.run",
-            "--algo",
-            args.algo,
-            "--env",
-            ENV_OF[args.algo],
-            "--seeds",
-            str(args.seeds),
-            "--total-steps",
-            str(args.total_steps),
-            "--eval-every",
-            str(args.eval_every),
-            "--out",
-            RUN_DIR,
-            *extra,
-        ]
-        with open(RUN_DIR + ".log", "w") as log:
-            subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, check=False)
-    summarize(args.algo, list(range(args.seeds)), args.total_steps)
+        os.makedirs(os.path.dirname(directory), exist_ok=True)
+        if args.resume:
+            run_args = ["--resume", directory, "--total-steps", str(args.total_steps)]
+        else:
+            run_args = [
+                "--algo",
+                args.algo,
+                "--env",
+                ENV_OF[args.algo],
+                "--seeds",
+                str(args.seeds),
+                "--total-steps",
+                str(args.total_steps),
+                "--eval-every",
+                str(args.eval_every),
+                "--out",
+                directory,
+                *extra,
+            ]
+        with open(directory + ".log", "a") as log:
+            subprocess.run(
+                [sys.executable, "-m", "jaxrl_hb.run", *run_args],
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                check=False,
+            )
+    summarize(args.algo, args.name)
 
 
 if __name__ == "__main__":

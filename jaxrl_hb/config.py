@@ -26,6 +26,7 @@ DEFAULT_ALGO = ALGO_NAMES[0]
 # Fields that may take a comma list on the CLI: every algorithm's HParams fields.
 SWEEPABLE_OF = {name: hparam_names(algorithm.hparams) for name, algorithm in ALGOS.items()}
 SWEEPABLE = tuple(dict.fromkeys(n for names in SWEEPABLE_OF.values() for n in names))
+PRESET_NAMES = {name: sorted(algorithm.presets) for name, algorithm in ALGOS.items()}
 # Which algorithm owns each field that only one of them reads (the rest are shared).
 OWNER = {
     f.name: name
@@ -40,7 +41,7 @@ class RunSettings:
 
     algo: str = setting(DEFAULT_ALGO, f"algorithm, one of {ALGO_NAMES}")
     env: str = setting("", f"environment, the algorithm's: {ENV_OF}")
-    preset: str = setting("default", "hyperparameter preset: 'default' (tuned) or 'paper'")
+    preset: str = setting("default", f"hyperparameter preset of the --algo: {PRESET_NAMES}")
     total_steps: int = setting(150_000, "env steps to train for, summed over parallel envs")
     seed: int = setting(0, "PRNG seed of the run (network init, noise, env resets)")
     out: str = setting("", "run directory (default: runs/<algo>-<env>-<preset>-seed<seed>)")

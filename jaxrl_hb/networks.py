@@ -41,3 +41,67 @@ class MLP(nn.Module):
                 x = nn.LayerNorm()(x)
             x = nn.relu(x)
         return nn.Dense(self.out_dim)(x)
+
+
+class BatchRenorm(nn.Module):
+    """Batch renormalisation (Ioffe 2017), as CrossQ uses it in actor and critic.
+
+    Training (`train=True`) normalises with the batch's statistics, corrected towards the
+    running ones by r = clip(std / running_std, 1/r_max, r_max) and d = clip((mean -
+    running_mean) / running_std, -d_max, d_max) (both without gradient); for the first
+    `warmup_steps` training calls r = 1 and d = 0, i.e. plain batch norm, while the
+    running statistics settle. Evaluation uses the running statistics alone. Running
+    mean and variance move by `momentum` per training call (collection "batch_stats").
+    x: [..., features], statistics over every leading axis.
+    """
+
+    momentum: float = 0.01
+    warmup_steps: int = 100_000
+    r_max: float = 3.0
+    d_max: float = 5.0
+    epsilon: float = 1e-3
+
+    @nn.compact
+    def __call__(self, x, train: bool = False):
+        features = x.shape[-1]
+        mean_var = self.variable("batch_stats", "mean", jnp.zeros, (features,))
+        var_var = self.variable("batch_stats", "var", jnp.ones, (features,))
+        steps = self.variable("batch_stats", "steps", jnp.zeros, (), jnp.int32)
+        scale = self.param("scale", nn.initializers.ones, (features,))
+        bias = self.param("bias", nn.initializers.zeros, (features,))
+        running_std = jnp.sqrt(var_var.value + self.epsilon)
+        if not train:
+            return (x - mean_var.value) / running_std * scale + bias
+        axes = tuple(range(x.ndim - 1))
+        mean, var = jnp.mean(x, axes), jnp.var(x, axes)
+        std = jnp.sqrt(var + self.epsilon)
+        r = jax.lax.stop_gradient(jnp.clip(std / running_std, 1 / self.r_max, self.r_max))
+        d = jax.lax.stop_gradient(
+            jnp.clip((mean - mean_var.value) / running_std, -self.d_max, self.d_max)
+        )
+        warm = steps.value < self.warmup_steps
+        r, d = jnp.where(warm, 1.0, r), jnp.where(warm, 0.0, d)
+        if not self.is_initializing():
+            batch_mean, batch_var = jax.lax.stop_gradient((mean, var))
+            mean_var.value = mean_var.value + self.momentum * (batch_mean - mean_var.value)
+            var_var.value = var_var.value + self.momentum * (batch_var - var_var.value)
+            steps.value = steps.value + 1
+        return ((x - mean) / std * r + d) * scale + bias
+
+
+class RenormMLP(nn.Module):
+    """CrossQ's MLP: batch renorm of the input, then Dense -> ReLU -> batch renorm per
+    hidden layer, and a plain Dense output."""
+
+    hidden: Sequence[int]
+    out_dim: int
+    momentum: float = 0.01
+    warmup_steps: int = 100_000
+
+    @nn.compact
+    def __call__(self, x, train: bool = False):
+        renorm = lambda: BatchRenorm(self.momentum, self.warmup_steps)  # noqa: E731
+        x = renorm()(x, train)
+        for width in self.hidden:
+            x = renorm()(nn.relu(nn.Dense(width)(x)), train)
+        return nn.Dense(self.out_dim)(x)

@@ -68,7 +68,9 @@ def probe_trainer(
     batch=32,
     num_critics=1,
     policy_delay=1,
+    **agent_options,
 ):
+    """agent_options: more `make_ddpg` settings (e.g. batch_renorm=True)."""
     env = ConstantRewardProbe(num_envs=num_envs, penalty=penalty)
     agent = make_ddpg(
         env.obs_dim,
@@ -77,6 +79,7 @@ def probe_trainer(
         (32, 32),
         num_critics=num_critics,
         policy_delay=policy_delay,
+        **agent_options,
     )
     buffer = make_uniform_buffer(
         memory, batch, num_envs, example_transition(env.obs_dim, env.action_dim)

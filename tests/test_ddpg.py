@@ -168,3 +168,81 @@ def test_update_block_skips_the_discarded_actor_gradient():
         return jax.jit(fn).lower(state, batch, hparams, keys).compile().cost_analysis()["flops"]
 
     assert flops(agent.update_block) < 0.9 * flops(two_updates)
+
+
+# -- the CrossQ-style variant (batch renorm, no target networks, joint critic pass) -------
+
+
+def test_batch_renorm_normalises_by_batch_then_moves_running_stats_by_momentum():
+    from jaxrl_hb.networks import BatchRenorm
+
+    x = jnp.array([[0.0, 10.0], [2.0, 14.0], [4.0, 18.0]])  # per feature: mean 2/14, var 8/3, 32/3
+    layer = BatchRenorm(momentum=0.1, warmup_steps=1, epsilon=0.0)
+    variables = layer.init(jax.random.key(0), x)
+    # Warm-up (first training call): plain batch norm, running stats 10% of the way.
+    y, updated = layer.apply(variables, x, train=True, mutable=["batch_stats"])
+    np.testing.assert_allclose(y[:, 0], [-1.2247449, 0.0, 1.2247449], rtol=1e-5)
+    stats = updated["batch_stats"]
+    np.testing.assert_allclose(stats["mean"], [0.2, 1.4], rtol=1e-6)
+    np.testing.assert_allclose(stats["var"], [0.9 + 0.1 * 8 / 3, 0.9 + 0.1 * 32 / 3], rtol=1e-6)
+    # After warm-up: r and d pull the batch statistics towards the running ones, clipped.
+    after = {"params": variables["params"], "batch_stats": stats}
+    y2, _ = layer.apply(after, x, train=True, mutable=["batch_stats"])
+    std, running_std = np.sqrt(8 / 3), np.sqrt(0.9 + 0.1 * 8 / 3)
+    r = np.clip(std / running_std, 1 / 3, 3)
+    d = np.clip((2.0 - 0.2) / running_std, -5, 5)
+    np.testing.assert_allclose(y2[:, 0], (np.array([0, 2, 4]) - 2) / std * r + d, rtol=1e-5)
+    # Evaluation: the running statistics alone.
+    y3 = layer.apply(after, x, train=False)
+    np.testing.assert_allclose(y3[:, 1], (x[:, 1] - 1.4) / np.sqrt(stats["var"][1]), rtol=1e-5)
+
+
+def test_crossq_critic_converges_to_r_over_one_minus_gamma_without_target_networks():
+    env, agent, trainer = probe_trainer(
+        penalty=0.0, num_critics=2, policy_delay=2, batch_renorm=True
+    )
+    hparams = probe_hparams(target_noise=0.2)
+    state, metrics = _train(trainer, hparams, chunks=30)
+    assert state.agent.target_critic_params == {} and state.agent.target_actor_params == {}
+    assert "batch_stats" in state.agent.critic_params
+    np.testing.assert_allclose(float(metrics.agent["q_mean"]), 10.0, rtol=0.05)
+    # Evaluated with the running statistics, on fresh (s, a): Q = 10 everywhere.
+    from jaxrl_hb.algos.ddpg.networks import RenormCritic
+
+    obs = jax.random.normal(jax.random.key(1), (256, env.obs_dim))
+    actions = jax.random.uniform(jax.random.key(2), (256, 1), minval=-1, maxval=1)
+    first = jax.tree.map(lambda x: x[0], state.agent.critic_params)
+    q = RenormCritic((32, 32)).apply(first, obs, actions, train=False)
+    np.testing.assert_allclose(float(jnp.mean(q)), 10.0, rtol=0.05)
+
+
+def test_crossq_actor_finds_the_best_action_and_q_its_value():
+    env, agent, trainer = probe_trainer(penalty=2.0, policy_delay=2, batch_renorm=True)
+    hparams = probe_hparams()
+    state, metrics = _train(trainer, hparams, chunks=40)
+    obs = jax.random.normal(jax.random.key(1), (256, env.obs_dim))
+    action = agent.greedy(state.agent, obs)
+    np.testing.assert_allclose(float(jnp.mean(action)), 0.5, atol=0.05)
+    np.testing.assert_allclose(float(metrics.agent["q_mean"]), 10.0, rtol=0.1)
+
+
+def test_crossq_update_block_equals_select_based_updates():
+    env, agent, _ = probe_trainer(num_critics=2, policy_delay=2, batch_renorm=True)
+    hparams = probe_hparams(target_noise=0.2)
+    state = agent.init(jax.random.key(0), hparams)
+    keys = jax.random.split(jax.random.key(7), 4)
+    batches = Transition(
+        obs=jax.random.normal(keys[0], (2, 32, env.obs_dim)),
+        action=jax.random.uniform(keys[1], (2, 32, 1), minval=-1.0, maxval=1.0),
+        reward=jax.random.normal(keys[2], (2, 32)),
+        next_obs=jax.random.normal(keys[3], (2, 32, env.obs_dim)),
+        terminated=jnp.zeros((2, 32), bool),
+    )
+    update_keys = jax.random.split(jax.random.key(8), 2)
+    reference = state
+    for i in range(2):
+        batch = jax.tree.map(lambda x, i=i: x[i], batches)
+        reference, _ = jax.jit(agent.update)(reference, batch, hparams, update_keys[i])
+    blocked, _ = jax.jit(agent.update_block)(state, batches, hparams, update_keys)
+    for got, want in zip(jax.tree.leaves(blocked), jax.tree.leaves(reference), strict=True):
+        np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-7)

@@ -7,9 +7,16 @@ Critic: minimise (y - Q_i(s, a))^2 for each of `num_critics` critics, with
 Actor: maximise Q_0(s, mu(s)), every `policy_delay`-th update, when targets also move
 by Polyak averaging with rate tau. Plain DDPG is num_critics=1, target_noise=0,
 policy_delay=1. Truncated episodes bootstrap (only `terminated` cuts the target).
+
+With `batch_renorm` the agent is CrossQ-style (Bhatt et al. 2024, on this deterministic
+actor): batch renormalisation in actor and critic and no target networks; the critic
+sees (s, a) and (s', a') in one joint pass, so both share its batch statistics, with
+the target half under a stop-gradient:
+  y = r + gamma * (1 - terminated) * min_i sg(Q_i(s', clip(mu(s') + eps))).
 """
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import NamedTuple
 
 import chex
 import jax
@@ -18,7 +25,7 @@ import optax
 from flax import struct
 
 from jaxrl_hb.agent import Agent, apply_lr, select_tree
-from jaxrl_hb.algos.ddpg.networks import Actor, Critic
+from jaxrl_hb.algos.ddpg.networks import Actor, Critic, RenormActor, RenormCritic
 from jaxrl_hb.types import PyTree, Transition
 
 
@@ -48,11 +55,6 @@ class DDPGState:
     updates: chex.Array  # int32 scalar: gradient updates done
 
 
-# Adam without its learning rate: the rate is applied from hparams inside `update`, so
-# it stays an array leaf that a sweep can vary instead of a constant frozen in a closure.
-_adam = optax.scale_by_adam()
-
-
 def soft_update(target: PyTree, online: PyTree, tau: chex.Array) -> PyTree:
     """Polyak averaging: target <- tau * online + (1 - tau) * target."""
     return jax.tree.map(lambda t, o: tau * o + (1.0 - tau) * t, target, online)
@@ -80,27 +82,38 @@ def td_target(batch: Transition, next_q: chex.Array, gamma: chex.Array) -> chex.
     return batch.reward + gamma * (1.0 - batch.terminated.astype(jnp.float32)) * next_q
 
 
-def make_ddpg(
-    obs_dim: int,
-    action_dim: int,
-    actor_hidden: Sequence[int],
-    critic_hidden: Sequence[int],
-    critic_layer_norm: bool = False,
-    action_low: float = -1.0,
-    action_high: float = 1.0,
-    num_critics: int = 1,
-    policy_delay: int = 1,
-) -> Agent:
-    """Build DDPG's pure functions for the given (static) network shapes.
+class Learner(NamedTuple):
+    """The parts in which TD3/DDPG and its CrossQ-style variant differ (`make_ddpg`).
 
-    policy_delay is static because it shapes the computation: `update_block` runs
-    policy_delay critic steps and one actor step, so no actor gradient is thrown away.
+    init(key) -> DDPGState; policy(state, obs [..., obs_dim]) -> mu(s) [..., action_dim];
+    critic_step(state, batch, hparams, key) -> (state, critic loss, Q_0 [batch]);
+    actor_step(state, obs [batch, obs_dim], hparams) -> (state, actor loss), targets moved.
     """
-    actor = Actor(tuple(actor_hidden), action_dim, action_low, action_high)
-    critic = Critic(tuple(critic_hidden), critic_layer_norm)
 
-    def init(key: chex.PRNGKey, hparams: DDPGHParams) -> DDPGState:
-        del hparams
+    init: Callable
+    policy: Callable
+    critic_step: Callable
+    actor_step: Callable
+
+
+def adam_step(grads, opt_state, params, lr, adam):
+    """One Adam step with the rate from hparams (sweepable), not frozen into the optimizer."""
+    updates, opt_state = adam.update(grads, opt_state)
+    return optax.apply_updates(params, apply_lr(updates, lr)), opt_state
+
+
+def smoothed_next_action(policy, state, batch: Transition, hparams: DDPGHParams, key, low, high):
+    """mu(s') + clip(N(0, target_noise^2), +-target_noise_clip), clipped to the box."""
+    next_action = policy(state, batch.next_obs)
+    eps = hparams.target_noise * jax.random.normal(key, next_action.shape)
+    eps = jnp.clip(eps, -hparams.target_noise_clip, hparams.target_noise_clip)
+    return jnp.clip(next_action + eps, low, high)
+
+
+def make_td3_learner(actor, critic, obs_dim, action_dim, num_critics, low, high, adam):
+    """DDPG with TD3's options: target networks moved by Polyak averaging."""
+
+    def init(key: chex.PRNGKey) -> DDPGState:
         actor_key, critic_key = jax.random.split(key)
         obs = jnp.zeros((1, obs_dim))
         action = jnp.zeros((1, action_dim))
@@ -112,13 +125,174 @@ def make_ddpg(
             critic_params=critic_params,
             target_actor_params=actor_params,
             target_critic_params=critic_params,
-            actor_opt_state=_adam.init(actor_params),
-            critic_opt_state=_adam.init(critic_params),
+            actor_opt_state=adam.init(actor_params),
+            critic_opt_state=adam.init(critic_params),
             updates=jnp.zeros((), jnp.int32),
         )
 
-    def greedy(state: DDPGState, obs: chex.Array) -> chex.Array:
+    def policy(state: DDPGState, obs):
         return actor.apply(state.actor_params, obs)
+
+    def target_policy(state: DDPGState, obs):
+        return actor.apply(state.target_actor_params, obs)
+
+    def critic_step(state: DDPGState, batch: Transition, hparams: DDPGHParams, key):
+        next_action = smoothed_next_action(target_policy, state, batch, hparams, key, low, high)
+        next_q = jnp.min(
+            ensemble_q(critic, state.target_critic_params, batch.next_obs, next_action), axis=0
+        )
+        target_q = jax.lax.stop_gradient(td_target(batch, next_q, hparams.gamma))
+        (c_loss, q), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(
+            state.critic_params, critic, target_q, batch
+        )
+        critic_params, critic_opt_state = adam_step(
+            c_grads, state.critic_opt_state, state.critic_params, hparams.critic_lr, adam
+        )
+        state = state.replace(critic_params=critic_params, critic_opt_state=critic_opt_state)
+        return state, c_loss, q
+
+    def actor_step(state: DDPGState, obs: chex.Array, hparams: DDPGHParams):
+        a_loss, a_grads = jax.value_and_grad(actor_loss)(
+            state.actor_params, actor, critic, state.critic_params, obs
+        )
+        actor_params, actor_opt_state = adam_step(
+            a_grads, state.actor_opt_state, state.actor_params, hparams.actor_lr, adam
+        )
+        state = state.replace(
+            actor_params=actor_params,
+            actor_opt_state=actor_opt_state,
+            target_actor_params=soft_update(state.target_actor_params, actor_params, hparams.tau),
+            target_critic_params=soft_update(
+                state.target_critic_params, state.critic_params, hparams.tau
+            ),
+        )
+        return state, a_loss
+
+    return Learner(init, policy, critic_step, actor_step)
+
+
+def make_crossq_learner(actor, critic, obs_dim, action_dim, num_critics, low, high, adam):
+    """The CrossQ-style variant: batch renorm, no target networks, one joint critic pass.
+
+    actor_params / critic_params hold flax variables {"params", "batch_stats"} (critics'
+    leaves [num_critics, ...]); the optimizers see "params" only; no targets are kept.
+    """
+
+    def init(key: chex.PRNGKey) -> DDPGState:
+        actor_key, critic_key = jax.random.split(key)
+        obs = jnp.zeros((1, obs_dim))
+        action = jnp.zeros((1, action_dim))
+        actor_vars = actor.init(actor_key, obs)
+        critic_keys = jax.random.split(critic_key, num_critics)
+        critic_vars = jax.vmap(lambda k: critic.init(k, obs, action))(critic_keys)
+        return DDPGState(
+            actor_params=actor_vars,
+            critic_params=critic_vars,
+            target_actor_params={},
+            target_critic_params={},
+            actor_opt_state=adam.init(actor_vars["params"]),
+            critic_opt_state=adam.init(critic_vars["params"]),
+            updates=jnp.zeros((), jnp.int32),
+        )
+
+    def policy(state: DDPGState, obs):
+        return actor.apply(state.actor_params, obs, train=False)
+
+    def critic_step(state: DDPGState, batch: Transition, hparams: DDPGHParams, key):
+        next_action = smoothed_next_action(policy, state, batch, hparams, key, low, high)
+        size = batch.obs.shape[0]
+        joint_obs = jnp.concatenate([batch.obs, batch.next_obs])
+        joint_action = jnp.concatenate([batch.action, next_action])
+        stats = state.critic_params["batch_stats"]
+
+        def loss(params):
+            def one(variables):
+                return critic.apply(
+                    variables, joint_obs, joint_action, train=True, mutable=["batch_stats"]
+                )
+
+            q_joint, updated = jax.vmap(one)({"params": params, "batch_stats": stats})
+            q, next_q = q_joint[:, :size], q_joint[:, size:]  # [num_critics, batch] each
+            next_q = jax.lax.stop_gradient(jnp.min(next_q, axis=0))
+            target_q = td_target(batch, next_q, hparams.gamma)
+            total = jnp.sum(jnp.mean(jnp.square(q - target_q[None]), axis=-1))
+            return total, (q[0], updated["batch_stats"])
+
+        (c_loss, (q, new_stats)), grads = jax.value_and_grad(loss, has_aux=True)(
+            state.critic_params["params"]
+        )
+        params, critic_opt_state = adam_step(
+            grads, state.critic_opt_state, state.critic_params["params"], hparams.critic_lr, adam
+        )
+        state = state.replace(
+            critic_params={"params": params, "batch_stats": new_stats},
+            critic_opt_state=critic_opt_state,
+        )
+        return state, c_loss, q
+
+    def actor_step(state: DDPGState, obs: chex.Array, hparams: DDPGHParams):
+        first_critic = jax.tree.map(lambda x: x[0], state.critic_params)
+        stats = state.actor_params["batch_stats"]
+
+        def loss(params):
+            action, updated = actor.apply(
+                {"params": params, "batch_stats": stats}, obs, train=True, mutable=["batch_stats"]
+            )
+            q = critic.apply(first_critic, obs, action, train=False)
+            return -jnp.mean(q), updated["batch_stats"]
+
+        (a_loss, new_stats), grads = jax.value_and_grad(loss, has_aux=True)(
+            state.actor_params["params"]
+        )
+        params, actor_opt_state = adam_step(
+            grads, state.actor_opt_state, state.actor_params["params"], hparams.actor_lr, adam
+        )
+        state = state.replace(
+            actor_params={"params": params, "batch_stats": new_stats},
+            actor_opt_state=actor_opt_state,
+        )
+        return state, a_loss
+
+    return Learner(init, policy, critic_step, actor_step)
+
+
+def make_ddpg(
+    obs_dim: int,
+    action_dim: int,
+    actor_hidden: Sequence[int],
+    critic_hidden: Sequence[int],
+    critic_layer_norm: bool = False,
+    action_low: float = -1.0,
+    action_high: float = 1.0,
+    num_critics: int = 1,
+    policy_delay: int = 1,
+    batch_renorm: bool = False,
+    batch_renorm_momentum: float = 0.01,
+    batch_renorm_warmup: int = 100_000,
+    adam_beta1: float = 0.9,
+) -> Agent:
+    """Build DDPG's pure functions for the given (static) network shapes.
+
+    policy_delay is static because it shapes the computation: `update_block` runs
+    policy_delay critic steps and one actor step, so no actor gradient is thrown away.
+    batch_renorm switches to the CrossQ-style learner (module docstring).
+    """
+    # Adam without its learning rate: the rate is applied from hparams inside the steps,
+    # so it stays an array leaf that a sweep can vary instead of a constant in a closure.
+    adam = optax.scale_by_adam(b1=adam_beta1)
+    shapes = (obs_dim, action_dim, num_critics, action_low, action_high, adam)
+    if batch_renorm:
+        renorm = dict(momentum=batch_renorm_momentum, warmup_steps=batch_renorm_warmup)
+        actor = RenormActor(tuple(actor_hidden), action_dim, action_low, action_high, **renorm)
+        learner = make_crossq_learner(actor, RenormCritic(tuple(critic_hidden), **renorm), *shapes)
+    else:
+        actor = Actor(tuple(actor_hidden), action_dim, action_low, action_high)
+        critic = Critic(tuple(critic_hidden), critic_layer_norm)
+        learner = make_td3_learner(actor, critic, *shapes)
+
+    def init(key: chex.PRNGKey, hparams: DDPGHParams) -> DDPGState:
+        del hparams
+        return learner.init(key)
 
     def act(state: DDPGState, obs, key, hparams: DDPGHParams, env_step) -> chex.Array:
         """Uniform random before learning_starts, then mu(s) + N(0, noise^2), clipped."""
@@ -128,54 +302,8 @@ def make_ddpg(
             uniform_key, shape, minval=action_low, maxval=action_high
         )
         noise = hparams.exploration_noise * jax.random.normal(noise_key, shape)
-        policy_action = jnp.clip(greedy(state, obs) + noise, action_low, action_high)
+        policy_action = jnp.clip(learner.policy(state, obs) + noise, action_low, action_high)
         return jnp.where(env_step < hparams.learning_starts, random_action, policy_action)
-
-    def critic_step(state: DDPGState, batch: Transition, hparams: DDPGHParams, key):
-        """One critic step on `batch`; key drives the target-policy smoothing noise.
-
-        Returns (critic_params, critic_opt_state, critic_loss, q [batch] of critic 0).
-        """
-        next_action = actor.apply(state.target_actor_params, batch.next_obs)
-        eps = hparams.target_noise * jax.random.normal(key, next_action.shape)
-        eps = jnp.clip(eps, -hparams.target_noise_clip, hparams.target_noise_clip)
-        next_action = jnp.clip(next_action + eps, action_low, action_high)
-        next_q = jnp.min(
-            ensemble_q(critic, state.target_critic_params, batch.next_obs, next_action), axis=0
-        )
-        target_q = jax.lax.stop_gradient(td_target(batch, next_q, hparams.gamma))
-        (c_loss, q), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(
-            state.critic_params, critic, target_q, batch
-        )
-        c_updates, critic_opt_state = _adam.update(c_grads, state.critic_opt_state)
-        critic_params = optax.apply_updates(
-            state.critic_params, apply_lr(c_updates, hparams.critic_lr)
-        )
-        return critic_params, critic_opt_state, c_loss, q
-
-    def actor_step(state: DDPGState, obs: chex.Array, hparams: DDPGHParams):
-        """One actor step against critic 0 of `state` (already updated) on obs [batch, obs_dim].
-
-        Returns (actor_params, actor_opt_state, actor_loss).
-        """
-        a_loss, a_grads = jax.value_and_grad(actor_loss)(
-            state.actor_params, actor, critic, state.critic_params, obs
-        )
-        a_updates, actor_opt_state = _adam.update(a_grads, state.actor_opt_state)
-        actor_params = optax.apply_updates(
-            state.actor_params, apply_lr(a_updates, hparams.actor_lr)
-        )
-        return actor_params, actor_opt_state, a_loss
-
-    def with_targets_moved(state: DDPGState, hparams: DDPGHParams) -> DDPGState:
-        return state.replace(
-            target_actor_params=soft_update(
-                state.target_actor_params, state.actor_params, hparams.tau
-            ),
-            target_critic_params=soft_update(
-                state.target_critic_params, state.critic_params, hparams.tau
-            ),
-        )
 
     def update(state: DDPGState, batch: Transition, hparams: DDPGHParams, key: chex.PRNGKey):
         """One critic step and, on every policy_delay-th call, actor and target steps.
@@ -184,12 +312,8 @@ def make_ddpg(
         call and kept by a select (a branch under vmap is a select anyway), so the
         training loop uses `update_block` instead, which computes it only where kept.
         """
-        critic_params, critic_opt_state, c_loss, q = critic_step(state, batch, hparams, key)
-        stepped = state.replace(critic_params=critic_params, critic_opt_state=critic_opt_state)
-        actor_params, actor_opt_state, a_loss = actor_step(stepped, batch.obs, hparams)
-        moved = with_targets_moved(
-            stepped.replace(actor_params=actor_params, actor_opt_state=actor_opt_state), hparams
-        )
+        stepped, c_loss, q = learner.critic_step(state, batch, hparams, key)
+        moved, a_loss = learner.actor_step(stepped, batch.obs, hparams)
         move = (state.updates + 1) % policy_delay == 0
         new_state = select_tree(move, moved, stepped).replace(updates=state.updates + 1)
         metrics = {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": jnp.mean(q)}
@@ -206,18 +330,11 @@ def make_ddpg(
         losses, q_means = [], []
         for i in range(policy_delay):  # unrolled: policy_delay is small and static
             batch = jax.tree.map(lambda x, i=i: x[i], batches)
-            critic_params, critic_opt_state, c_loss, q = critic_step(state, batch, hparams, keys[i])
-            state = state.replace(
-                critic_params=critic_params,
-                critic_opt_state=critic_opt_state,
-                updates=state.updates + 1,
-            )
+            state, c_loss, q = learner.critic_step(state, batch, hparams, keys[i])
+            state = state.replace(updates=state.updates + 1)
             losses.append(c_loss)
             q_means.append(jnp.mean(q))
-        actor_params, actor_opt_state, a_loss = actor_step(state, batch.obs, hparams)
-        state = with_targets_moved(
-            state.replace(actor_params=actor_params, actor_opt_state=actor_opt_state), hparams
-        )
+        state, a_loss = learner.actor_step(state, batch.obs, hparams)
         metrics = {
             "critic_loss": jnp.mean(jnp.stack(losses)),
             "actor_loss": a_loss,
@@ -228,7 +345,7 @@ def make_ddpg(
     return Agent(
         init=init,
         act=act,
-        greedy=greedy,
+        greedy=learner.policy,
         update=update,
         update_block=update_block,
         block_size=policy_delay,

@@ -28,6 +28,18 @@ class DDPGSettings:
     update_ratio: float = setting(
         1.0, "gradient updates per env step (updates per vector step / num_envs)"
     )
+    batch_renorm: bool = setting(
+        False,
+        "CrossQ-style: batch renorm in actor and critic, no target networks, one joint "
+        "critic pass on (s,a) and (s',a')",
+    )
+    batch_renorm_momentum: float = setting(
+        0.01, "batch renorm: running statistics move by this per step, in (0, 1)"
+    )
+    batch_renorm_warmup: int = setting(
+        100_000, "batch renorm: plain batch norm for this many training steps, >= 0"
+    )
+    adam_beta1: float = setting(0.9, "Adam's first-moment decay, in [0, 1) (CrossQ: 0.5)")
     physics: str = setting("rk4-4iter", "MJX solver settings: v5 | rk4-4iter | euler-4iter")
     steps_per_chunk: int = setting(250, "vector env steps per jitted chunk (host logs between)")
 
@@ -55,6 +67,19 @@ PRESETS = {
         twin_critics=False,
         target_noise=0.0,
         policy_delay=1,
+    ),
+    # CrossQ-style (Bhatt et al. 2024) on the TD3 actor: batch renorm instead of target
+    # networks, Adam 1e-3 with beta1 0.5, actor every 3rd update, learning from 5k
+    # steps; 12 envs so a vector step's 12 updates tile into blocks of 3.
+    "crossq": dict(
+        batch_renorm=True,
+        critic_layer_norm=False,
+        actor_lr=1e-3,
+        critic_lr=1e-3,
+        adam_beta1=0.5,
+        policy_delay=3,
+        learning_starts=5_000,
+        num_envs=12,
     ),
 }
 
@@ -85,6 +110,14 @@ def validate(config) -> None:
         widths = getattr(config, name)
         if len(widths) == 0 or any(w < 1 for w in widths):
             reject(config, name, "one or more positive widths, e.g. 256,256")
+    if not 0.0 < config.batch_renorm_momentum < 1.0:
+        reject(config, "batch_renorm_momentum", "in (0, 1)")
+    if config.batch_renorm_warmup < 0:
+        reject(config, "batch_renorm_warmup", ">= 0")
+    if not 0.0 <= config.adam_beta1 < 1.0:
+        reject(config, "adam_beta1", "in [0, 1)")
+    if config.batch_renorm and config.critic_layer_norm:
+        reject(config, "critic_layer_norm", "off with --batch-renorm (it normalises the critic)")
     if config.update_ratio <= 0 or config.updates_per_step < 1:
         reject(
             config,

@@ -61,6 +61,10 @@ def build_agent(config) -> Agent:
         config.critic_layer_norm,
         num_critics=2 if config.twin_critics else 1,
         policy_delay=config.policy_delay,
+        batch_renorm=config.batch_renorm,
+        batch_renorm_momentum=config.batch_renorm_momentum,
+        batch_renorm_warmup=config.batch_renorm_warmup,
+        adam_beta1=config.adam_beta1,
     )
 
 

@@ -1,31 +1,54 @@
 """Training throughput: our jitted loop (MJX Hopper, device replay, updates inside
-lax.scan) against a CleanRL-style baseline written here (gymnasium Hopper-v5 stepped from
-Python, numpy replay, the same jitted DDPG update, the same networks, batch and update
-ratio), env steps/s side by side in one run, medians of several repeats.
+lax.scan) against a CleanRL-shaped baseline written here, env steps/s side by side in one
+run, repeats interleaved, medians reported.
+
+The baseline steps gymnasium's Hopper-v5 (native MuJoCo) from Python with a numpy
+replay and the same networks, batch and update ratio. As CleanRL's TD3 does, it calls a
+jitted critic update on every env step and a jitted actor-and-target update on every
+`policy_delay`-th (the same `make_td3_learner` steps our agent is built from).
 
     python benchmarks/train_throughput.py [--presets default paper] [--repeats 3]
+        [--no-critic-layer-norm]   # TD3 as published: no LayerNorm in the critic
 """
 
 import argparse
 import os
+import statistics
 import sys
+import time
 
 import gymnasium as gym
 import jax
 import jax.numpy as jnp
 import numpy as np
+import optax
 
 sys.path.insert(0, os.path.dirname(__file__))
 from jaxrl_hb.algos.ddpg.recipe import build  # noqa: E402
 from jaxrl_hb.config import from_preset, to_hparams, validate  # noqa: E402
 from jaxrl_hb.types import Transition  # noqa: E402
 
-from common import hardware, median_rate, write_result  # noqa: E402
+from common import hardware, write_result  # noqa: E402
 
 
-def baseline_rate(config, steps: int, repeats: int, seed: int = 0):
-    """CleanRL-style DDPG: one native env, Python loop, numpy ring buffer, jitted update."""
-    agent = build(config).agent  # same networks and update as ours
+def baseline(config, seed: int = 0):
+    """CleanRL-shaped TD3/DDPG: one native env, Python loop, numpy ring buffer, jitted
+    critic step every env step and actor step every policy_delay-th. Returns one_step()."""
+    from jaxrl_hb.algos.ddpg.agent import make_td3_learner
+    from jaxrl_hb.algos.ddpg.networks import Actor, Critic
+
+    agent = build(config).agent  # for `act` (uniform before learning_starts, then noise)
+    adam = optax.scale_by_adam(b1=config.adam_beta1)
+    learner = make_td3_learner(
+        Actor(tuple(config.actor_hidden), 3),
+        Critic(tuple(config.critic_hidden), config.critic_layer_norm),
+        11,
+        3,
+        2 if config.twin_critics else 1,
+        -1.0,
+        1.0,
+        adam,
+    )
     hparams = to_hparams(config)
     env = gym.make("Hopper-v5")
     obs, _ = env.reset(seed=seed)
@@ -38,10 +61,11 @@ def baseline_rate(config, steps: int, repeats: int, seed: int = 0):
         "terminated": np.zeros(cap, bool),
     }
     act = jax.jit(agent.act)
-    update = jax.jit(agent.update)
+    critic_step = jax.jit(lambda st, b, hp, k: learner.critic_step(st, b, hp, k)[:2])
+    actor_step = jax.jit(learner.actor_step)
     rng = np.random.default_rng(seed)
     key, update_base_key = jax.random.split(jax.random.key(seed))
-    state = {"agent": agent.init(key, hparams), "obs": obs, "pos": 0, "size": 0, "step": 0}
+    state = {"agent": learner.init(key), "obs": obs, "pos": 0, "size": 0, "step": 0}
 
     def one_step():
         s = state
@@ -60,20 +84,18 @@ def baseline_rate(config, steps: int, repeats: int, seed: int = 0):
             idx = rng.integers(0, s["size"], batch)
             sample = Transition(**{k: jnp.asarray(v[idx]) for k, v in store.items()})
             update_key = jax.random.fold_in(update_base_key, s["step"])
-            s["agent"], metrics = update(s["agent"], sample, hparams, update_key)
-            jax.block_until_ready(metrics)
+            s["agent"], loss = critic_step(s["agent"], sample, hparams, update_key)
+            if s["step"] % config.policy_delay == 0:
+                s["agent"], loss = actor_step(s["agent"], sample.obs, hparams)
+            jax.block_until_ready(loss)
 
     for _ in range(batch + 10):  # fill one batch and compile
         one_step()
-
-    def run():
-        for _ in range(steps):
-            one_step()
-
-    return median_rate(run, steps, repeats)
+    return one_step
 
 
-def ours_rate(config, repeats: int, seed: int = 0):
+def ours(config, seed: int = 0):
+    """Our training loop, compiled and past learning_starts; returns run_one_chunk()."""
     parts = build(config)
     run_chunk = jax.jit(parts.trainer.run_chunk, donate_argnums=0)
     holder = {"s": jax.jit(parts.trainer.init)(jax.random.key(seed), parts.hparams)}
@@ -85,7 +107,18 @@ def ours_rate(config, repeats: int, seed: int = 0):
     # compile, and pass learning_starts so every timed chunk does its full updates
     while int(holder["s"].env_steps) < config.learning_starts + 1:
         run()
-    return median_rate(run, config.steps_per_chunk * config.num_envs, repeats)
+    return run
+
+
+def interleaved_rates(runs: dict, work: dict, repeats: int) -> dict:
+    """{name: (median rate, all rates)}: each repeat times every run once, in turn."""
+    rates = {name: [] for name in runs}
+    for _ in range(repeats):
+        for name, run in runs.items():
+            start = time.perf_counter()
+            run()
+            rates[name].append(work[name] / (time.perf_counter() - start))
+    return {name: (statistics.median(r), r) for name, r in rates.items()}
 
 
 def main():
@@ -93,14 +126,26 @@ def main():
     parser.add_argument("--presets", nargs="+", default=["default", "paper"])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--baseline-steps", type=int, default=1500)
+    parser.add_argument(
+        "--no-critic-layer-norm", action="store_true", help="TD3 as published (both sides)"
+    )
     args = parser.parse_args()
     print(f"hardware: {hardware()}")
     rows = []
     for preset in args.presets:
         # learning_starts = one chunk, so timing starts with the learner already running
-        config = validate(from_preset(preset, learning_starts=4000, steps_per_chunk=250))
-        base, base_all = baseline_rate(config, args.baseline_steps, args.repeats)
-        ours, ours_all = ours_rate(config, args.repeats)
+        overrides = dict(learning_starts=4000, steps_per_chunk=250)
+        if args.no_critic_layer_norm:
+            overrides["critic_layer_norm"] = False
+        config = validate(from_preset(preset, **overrides))
+        one_step, chunk = baseline(config), ours(config)
+        runs = {
+            "baseline": lambda: [one_step() for _ in range(args.baseline_steps)],
+            "ours": chunk,
+        }
+        work = {"baseline": args.baseline_steps, "ours": config.steps_per_chunk * config.num_envs}
+        rates = interleaved_rates(runs, work, args.repeats)
+        (base, base_all), (ours_rate, ours_all) = rates["baseline"], rates["ours"]
         row = {
             "preset": preset,
             "batch_size": config.batch_size,
@@ -109,15 +154,18 @@ def main():
             "physics": config.physics,
             "baseline_steps_per_s": base,
             "baseline_all": base_all,
-            "ours_steps_per_s": ours,
+            "critic_layer_norm": config.critic_layer_norm,
+            "policy_delay": config.policy_delay,
+            "ours_steps_per_s": ours_rate,
             "ours_all": ours_all,
-            "ratio": ours / base,
+            "ratio": ours_rate / base,
         }
         rows.append(row)
         print(
-            f"preset {preset} (batch {config.batch_size}, 1 update per env step): "
-            f"CleanRL-style {base:,.0f} env steps/s | jaxrl_hb {ours:,.0f} env steps/s "
-            f"({config.num_envs} MJX envs, {config.physics}) | ratio {ours / base:.2f}x",
+            f"preset {preset} (batch {config.batch_size}, 1 update per env step, policy "
+            f"delay {config.policy_delay}, critic LayerNorm {config.critic_layer_norm}): "
+            f"CleanRL-shaped {base:,.0f} env steps/s | jaxrl_hb {ours_rate:,.0f} env steps/s "
+            f"({config.num_envs} MJX envs, {config.physics}) | ratio {ours_rate / base:.2f}x",
             flush=True,
         )
     write_result(

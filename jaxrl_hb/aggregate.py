@@ -336,6 +336,26 @@ def plot_losses(panels: dict, path: str, title: str) -> str:
     return path
 
 
+def read_eval(run_dir: str, records: list[dict]) -> tuple[dict | None, list[str]]:
+    """(the run's eval.json or None, notes): a note when it predates the newest records."""
+    eval_path = os.path.join(run_dir, rundir.EVAL_FILE)
+    if not os.path.isfile(eval_path):
+        return None, []
+    try:
+        with open(eval_path) as f:
+            eval_data = json.load(f)
+    except json.JSONDecodeError as err:
+        raise ConfigError(f"{eval_path!r} is corrupt ({err})") from None
+    last_step = max(r["env_step"] for r in records)
+    if eval_data.get("env_steps", last_step) >= last_step:
+        return eval_data, []
+    return eval_data, [
+        f"{rundir.EVAL_FILE} is from env step {eval_data['env_steps']:,} but "
+        f"{rundir.METRICS_FILE} goes on to {last_step:,} (a resumed run still "
+        "training?): final returns are the older evaluation's"
+    ]
+
+
 def aggregate_run(run_dir: str) -> dict:
     """Aggregate a run directory's lanes; write summary.csv and the two figures.
 
@@ -360,22 +380,7 @@ def aggregate_run(run_dir: str) -> dict:
         sweep_names=[name for name, _ in config.sweep] if config else None,
         default_seed=config.seed if config else 0,
     )
-    eval_path = os.path.join(run_dir, rundir.EVAL_FILE)
-    eval_data = None
-    notes = []
-    if os.path.isfile(eval_path):
-        try:
-            with open(eval_path) as f:
-                eval_data = json.load(f)
-        except json.JSONDecodeError as err:
-            raise ConfigError(f"{eval_path!r} is corrupt ({err})") from None
-        last_step = max(r["env_step"] for r in records)
-        if eval_data.get("env_steps", last_step) < last_step:
-            notes.append(
-                f"{rundir.EVAL_FILE} is from env step {eval_data['env_steps']:,} but "
-                f"{rundir.METRICS_FILE} goes on to {last_step:,} (a resumed run still "
-                "training?): final returns are the older evaluation's"
-            )
+    eval_data, notes = read_eval(run_dir, records)
 
     title = f"{config.algo} {config.env}" if config else os.path.basename(run_dir.rstrip("/"))
     title += ": mean and 95% bootstrap CI over seeds"

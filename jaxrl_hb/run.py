@@ -189,10 +189,49 @@ def run_label(config: RunConfig, num_lanes: int) -> str:
     )
 
 
+def take_lock(out: str, host, progress):
+    """The run directory's lock (leader only), saying so when a killed run's is taken over."""
+    from jaxrl_hb import runlock
+
+    lock = runlock.RunLock(out) if host.leader else None
+    if lock is not None and lock.stale:
+        progress.say(
+            f"took over {runlock.LOCK_FILE} left by pid {lock.stale.get('pid')} on "
+            f"{lock.stale.get('host')} (that run was killed)"
+        )
+    return lock
+
+
+def start_state(plan: Plan, runtime, host, train_keys, hparams):
+    """(state, checkpoint manager, first chunk, wall time of earlier legs): a fresh state in
+    a new run directory, or the latest checkpoint's, with metrics.jsonl cut back to it."""
+    from jaxrl_hb import checkpoint, rundir
+
+    config, out = plan.config, plan.out
+    state = runtime.init(train_keys, hparams)
+    manager_dir = os.path.join(out, rundir.CHECKPOINT_DIR)
+    if not plan.resume:
+        host.barrier("every host checked the run directory")  # before the leader fills it
+        if host.leader:
+            rundir.create(out, config)
+        host.barrier("run directory created")
+        return state, checkpoint.make_manager(manager_dir), 0, 0.0
+    # Restore before touching the run directory: a bad checkpoint changes nothing.
+    manager = checkpoint.make_manager(manager_dir)
+    state = runtime.reattach(restore_or_explain(manager, state, out))
+    step = int(host.fetch(state.env_steps)[0])
+    elapsed_before = 0.0
+    if host.leader:
+        kept = rundir.truncate_metrics(out, step)
+        elapsed_before = kept[-1]["wall_time"] if kept else 0.0
+        rundir.save_config(out, config)  # may carry an extended --total-steps
+    return state, manager, step // config.env_steps_per_chunk, elapsed_before
+
+
 def open_run(plan: Plan) -> Session:
-    """Build the runtime and the state (fresh, or restored from the run's checkpoint), make
-    or reopen the run directory and report the run's shape; nothing has trained yet."""
-    from jaxrl_hb import checkpoint, rundir, runlock
+    """Take the run directory's lock, build the runtime and the state (fresh, or restored
+    from the run's checkpoint) and report the run's shape; nothing has trained yet."""
+    from jaxrl_hb import rundir
     from jaxrl_hb.algos import ALGOS
     from jaxrl_hb.config import lane_keys, stack_lanes
     from jaxrl_hb.distributed import Host
@@ -202,46 +241,19 @@ def open_run(plan: Plan) -> Session:
     shared = allocation(config)
     label = run_label(config, len(lanes))
     host = Host.current()  # one process: leader, fetch = device_get, no barriers
-    progress = Progress(
-        config.num_chunks * config.env_steps_per_chunk, label, quiet=not host.leader
-    )
-    # One writer per run directory: taken before anything in it is touched.
-    lock = runlock.RunLock(out) if host.leader else None
-    if lock is not None and lock.stale:
-        progress.say(
-            f"took over {runlock.LOCK_FILE} left by pid {lock.stale.get('pid')} on "
-            f"{lock.stale.get('host')} (that run was killed)"
-        )
+    total = config.num_chunks * config.env_steps_per_chunk
+    progress = Progress(total, label, quiet=not host.leader)
+    lock = take_lock(out, host, progress)  # before anything in the directory is touched
+    runtime = None
     try:
         runtime = ALGOS[config.algo].build_runtime(shared, lanes)
+        # Every lane is one slice of a vmap; a single run is a sweep of one lane.
+        hparams = stack_lanes(lanes)
+        train_keys, eval_keys = lane_keys(lanes)
+        state, manager, first_chunk, elapsed = start_state(plan, runtime, host, train_keys, hparams)
     except BaseException:
-        if lock is not None:
-            lock.release()
-        raise
-    # Every lane is one slice of a vmap; a single run is a sweep of one lane.
-    hparams = stack_lanes(lanes)
-    train_keys, eval_keys = lane_keys(lanes)
-    try:
-        state = runtime.init(train_keys, hparams)
-        first_chunk, elapsed_before = 0, 0.0
-        if plan.resume:
-            # Restore before touching the run directory: a bad checkpoint changes nothing.
-            manager = checkpoint.make_manager(os.path.join(out, rundir.CHECKPOINT_DIR))
-            state = runtime.reattach(restore_or_explain(manager, state, out))
-            step = int(host.fetch(state.env_steps)[0])
-            first_chunk = step // config.env_steps_per_chunk
-            if host.leader:
-                kept = rundir.truncate_metrics(out, step)
-                elapsed_before = kept[-1]["wall_time"] if kept else 0.0
-                rundir.save_config(out, config)  # may carry an extended --total-steps
-        else:
-            host.barrier("every host checked the run directory")  # before the leader fills it
-            if host.leader:
-                rundir.create(out, config)
-            host.barrier("run directory created")
-            manager = checkpoint.make_manager(os.path.join(out, rundir.CHECKPOINT_DIR))
-    except BaseException:
-        runtime.close()
+        if runtime is not None:
+            runtime.close()
         if lock is not None:
             lock.release()
         raise
@@ -251,21 +263,9 @@ def open_run(plan: Plan) -> Session:
         enabled=host.leader,
     )
     session = Session(
-        plan,
-        shared,
-        label,
-        host,
-        progress,
-        runtime,
-        hparams,
-        eval_keys,
-        state,
-        manager,
-        writer,
-        first_chunk,
-        time.perf_counter() - elapsed_before,
-        lock,
-    )
+        plan, shared, label, host, progress, runtime, hparams, eval_keys, state, manager,
+        writer, first_chunk, time.perf_counter() - elapsed, lock,
+    )  # fmt: skip
     report_start(session)
     return session
 

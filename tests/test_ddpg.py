@@ -114,20 +114,25 @@ def test_policy_delay_moves_actor_and_targets_every_second_update():
     assert not same(two.target_critic_params, one.target_critic_params)
 
 
+def random_batches(obs_dim: int) -> Transition:
+    """Two batches of 32 random transitions (leaves [2, 32, ...]), one terminal in each."""
+    keys = jax.random.split(jax.random.key(7), 4)
+    return Transition(
+        obs=jax.random.normal(keys[0], (2, 32, obs_dim)),
+        action=jax.random.uniform(keys[1], (2, 32, 1), minval=-1.0, maxval=1.0),
+        reward=jax.random.normal(keys[2], (2, 32)),
+        next_obs=jax.random.normal(keys[3], (2, 32, obs_dim)),
+        terminated=jnp.array([[False] * 31 + [True]] * 2),
+    )
+
+
 def test_update_block_equals_select_based_updates_with_the_actor_computed_once():
     """update_block (policy_delay critic steps, then one actor step) gives the parameters of
     policy_delay calls of the reference `update`, for the same batches and keys."""
     env, agent, _ = probe_trainer(num_critics=2, policy_delay=2)
     hparams = probe_hparams(target_noise=0.2)
     state = agent.init(jax.random.key(0), hparams)
-    keys = jax.random.split(jax.random.key(7), 4)
-    batches = Transition(
-        obs=jax.random.normal(keys[0], (2, 32, env.obs_dim)),
-        action=jax.random.uniform(keys[1], (2, 32, 1), minval=-1.0, maxval=1.0),
-        reward=jax.random.normal(keys[2], (2, 32)),
-        next_obs=jax.random.normal(keys[3], (2, 32, env.obs_dim)),
-        terminated=jnp.array([[False] * 31 + [True]] * 2),
-    )
+    batches = random_batches(env.obs_dim)
     update_keys = jax.random.split(jax.random.key(8), 2)
     update = jax.jit(agent.update)
     reference = state
@@ -230,14 +235,7 @@ def test_crossq_update_block_equals_select_based_updates():
     env, agent, _ = probe_trainer(num_critics=2, policy_delay=2, batch_renorm=True)
     hparams = probe_hparams(target_noise=0.2)
     state = agent.init(jax.random.key(0), hparams)
-    keys = jax.random.split(jax.random.key(7), 4)
-    batches = Transition(
-        obs=jax.random.normal(keys[0], (2, 32, env.obs_dim)),
-        action=jax.random.uniform(keys[1], (2, 32, 1), minval=-1.0, maxval=1.0),
-        reward=jax.random.normal(keys[2], (2, 32)),
-        next_obs=jax.random.normal(keys[3], (2, 32, env.obs_dim)),
-        terminated=jnp.zeros((2, 32), bool),
-    )
+    batches = random_batches(env.obs_dim)
     update_keys = jax.random.split(jax.random.key(8), 2)
     reference = state
     for i in range(2):

@@ -58,3 +58,23 @@ class Algorithm(NamedTuple):
     replay_nbytes: Callable  # (config) -> bytes of one lane's replay
     env_nbytes: Callable  # (config, num_lanes) -> bytes of every lane's env state
     memory_settings: Callable  # (config) -> {"replay" | "agent" | "env": the flags behind it}
+
+
+def algorithm_from(name: str, env: str, config, recipe) -> Algorithm:
+    """The entry of an algorithm folder, from its `config` and `recipe` modules by the
+    names every folder gives them (README, "Adding an algorithm")."""
+    return Algorithm(
+        name=name,
+        env=env,
+        settings=config.Settings,
+        hparams=config.HParams,
+        presets=config.PRESETS,
+        validate=config.validate,
+        env_steps_per_chunk=config.env_steps_per_chunk,
+        build_agent=recipe.build_agent,
+        build_runtime=recipe.build_runtime,
+        build_policy=recipe.build_policy,
+        replay_nbytes=recipe.replay_nbytes,
+        env_nbytes=recipe.env_nbytes,
+        memory_settings=recipe.memory_settings,
+    )

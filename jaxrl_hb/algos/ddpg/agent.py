@@ -110,16 +110,23 @@ def smoothed_next_action(policy, state, batch: Transition, hparams: DDPGHParams,
     return jnp.clip(next_action + eps, low, high)
 
 
+def init_networks(key, actor, critic, obs_dim: int, action_dim: int, num_critics: int):
+    """(actor variables, critic variables with leaves [num_critics, ...]) for one key."""
+    actor_key, critic_key = jax.random.split(key)
+    obs = jnp.zeros((1, obs_dim))
+    action = jnp.zeros((1, action_dim))
+    critic_keys = jax.random.split(critic_key, num_critics)
+    critic_vars = jax.vmap(lambda k: critic.init(k, obs, action))(critic_keys)
+    return actor.init(actor_key, obs), critic_vars
+
+
 def make_td3_learner(actor, critic, obs_dim, action_dim, num_critics, low, high, adam):
     """DDPG with TD3's options: target networks moved by Polyak averaging."""
 
     def init(key: chex.PRNGKey) -> DDPGState:
-        actor_key, critic_key = jax.random.split(key)
-        obs = jnp.zeros((1, obs_dim))
-        action = jnp.zeros((1, action_dim))
-        actor_params = actor.init(actor_key, obs)
-        critic_keys = jax.random.split(critic_key, num_critics)
-        critic_params = jax.vmap(lambda k: critic.init(k, obs, action))(critic_keys)
+        actor_params, critic_params = init_networks(
+            key, actor, critic, obs_dim, action_dim, num_critics
+        )
         return DDPGState(
             actor_params=actor_params,
             critic_params=critic_params,
@@ -179,12 +186,9 @@ def make_crossq_learner(actor, critic, obs_dim, action_dim, num_critics, low, hi
     """
 
     def init(key: chex.PRNGKey) -> DDPGState:
-        actor_key, critic_key = jax.random.split(key)
-        obs = jnp.zeros((1, obs_dim))
-        action = jnp.zeros((1, action_dim))
-        actor_vars = actor.init(actor_key, obs)
-        critic_keys = jax.random.split(critic_key, num_critics)
-        critic_vars = jax.vmap(lambda k: critic.init(k, obs, action))(critic_keys)
+        actor_vars, critic_vars = init_networks(
+            key, actor, critic, obs_dim, action_dim, num_critics
+        )
         return DDPGState(
             actor_params=actor_vars,
             critic_params=critic_vars,

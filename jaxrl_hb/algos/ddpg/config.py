@@ -83,6 +83,8 @@ PRESETS = {
     ),
 }
 
+# The names the registry reads (algos.base.algorithm_from).
+Settings, HParams = DDPGSettings, DDPGHParams
 to_hparams = functools.partial(hparams_from, DDPGHParams)
 
 

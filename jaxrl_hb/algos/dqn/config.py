@@ -78,6 +78,8 @@ PRESETS = {
     ),
 }
 
+# The names the registry reads (algos.base.algorithm_from).
+Settings, HParams = DQNSettings, DQNHParams
 to_hparams = functools.partial(hparams_from, DQNHParams)
 
 

@@ -185,3 +185,22 @@ def test_a_stale_lock_of_a_killed_run_is_taken_over(tmp_path):
     assert lock.stale == {"pid": 999999, "host": "gone"}
     assert json.loads((tmp_path / runlock.LOCK_FILE).read_text())["pid"] == os.getpid()
     lock.release()
+
+
+def test_a_failed_plot_or_video_is_a_warning_and_the_run_finishes(
+    uninterrupted, tmp_path, monkeypatch, capsys
+):
+    from jaxrl_hb import plots, video
+
+    def broken(*args, **kwargs):
+        raise OSError(errno.EIO, os.strerror(errno.EIO))
+
+    monkeypatch.setattr(plots, "plot_run", broken)
+    monkeypatch.setattr(video, "write_mp4", broken)
+    out = tmp_path / "run"
+    assert main([*TINY, "--out", str(out), "--video-every", "3"]) == 0
+    err = capsys.readouterr().err
+    assert "warning: drawing the plots failed (OSError: [Errno 5] Input/output error)" in err
+    assert "warning: the video failed" in err
+    assert _records(out) == _records(uninterrupted)  # training and its records unchanged
+    assert (out / "eval.json").exists() and not (out / "videos").exists()

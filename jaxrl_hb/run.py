@@ -211,7 +211,6 @@ def start_state(plan: Plan, runtime, host, train_keys, hparams):
     state = runtime.init(train_keys, hparams)
     manager_dir = os.path.join(out, rundir.CHECKPOINT_DIR)
     if not plan.resume:
-        host.barrier("every host checked the run directory")  # before the leader fills it
         if host.leader:
             rundir.create(out, config)
         host.barrier("run directory created")
@@ -243,6 +242,8 @@ def open_run(plan: Plan) -> Session:
     host = Host.current()  # one process: leader, fetch = device_get, no barriers
     total = config.num_chunks * config.env_steps_per_chunk
     progress = Progress(total, label, quiet=not host.leader)
+    if not plan.resume:  # the leader's lock makes the directory: the others check it first
+        host.barrier("every host checked the run directory")
     lock = take_lock(out, host, progress)  # before anything in the directory is touched
     runtime = None
     try:

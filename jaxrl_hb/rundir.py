@@ -6,6 +6,7 @@ import shutil
 import tempfile
 
 from jaxrl_hb.config import ConfigError, RunConfig, from_json_dict, to_json_dict
+from jaxrl_hb.runlock import LOCK_FILE
 
 CONFIG_FILE = "config.json"
 METRICS_FILE = "metrics.jsonl"
@@ -30,7 +31,7 @@ def check_out(path: str, force: bool) -> None:
         return
     if not os.path.isdir(path):
         raise ConfigError(f"out={path!r} is a file: must be a directory or a new path")
-    if not os.listdir(path):
+    if not set(os.listdir(path)) - {LOCK_FILE}:  # empty, or a lock left by a killed start
         return
     if not is_run_dir(path):
         raise ConfigError(
@@ -45,8 +46,6 @@ def check_out(path: str, force: bool) -> None:
 def create(path: str, config: RunConfig) -> None:
     """Make a fresh run directory (clearing a forced old run, but not the lock this run
     holds on it) and write config.json."""
-    from jaxrl_hb.runlock import LOCK_FILE
-
     if is_run_dir(path):
         for name in os.listdir(path):
             if name != LOCK_FILE:

@@ -11,7 +11,7 @@ import subprocess
 
 import pytest
 
-from jaxrl_hb import evaluate, runlock
+from jaxrl_hb import evaluate, rundir, runlock
 from jaxrl_hb.run import EXIT_WRITE_FAILED, main
 
 from helpers import TINY
@@ -181,6 +181,7 @@ def test_one_writer_per_run_directory(uninterrupted, tmp_path, capsys):
 def test_a_stale_lock_of_a_killed_run_is_taken_over(tmp_path):
     (tmp_path / runlock.LOCK_FILE).write_text(json.dumps({"pid": 999999, "host": "gone"}))
     assert runlock.holder(str(tmp_path)) is None  # no live process holds it
+    rundir.check_out(str(tmp_path), force=False)  # only a dead run's lock: a new run may go
     lock = runlock.RunLock(str(tmp_path))
     assert lock.stale == {"pid": 999999, "host": "gone"}
     assert json.loads((tmp_path / runlock.LOCK_FILE).read_text())["pid"] == os.getpid()

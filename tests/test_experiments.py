@@ -75,7 +75,7 @@ def _smoke_params():
         yield pytest.param(folder, marks=marks, id=os.path.basename(folder))
 
 
-@pytest.mark.parametrize("folder", _smoke_params())
+@pytest.mark.parametrize("folder", list(_smoke_params()))
 def test_smoke_budget_writes_figures_and_summary(folder, tmp_path, capsys):
     spec, figures, run = load_spec(folder), tmp_path / "figures", tmp_path / "run"
     code = main(folder, ["--out", str(run), "--figures-dir", str(figures)])

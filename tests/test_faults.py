@@ -205,3 +205,28 @@ def test_a_failed_plot_or_video_is_a_warning_and_the_run_finishes(
     assert "warning: the video failed" in err
     assert _records(out) == _records(uninterrupted)  # training and its records unchanged
     assert (out / "eval.json").exists() and not (out / "videos").exists()
+
+
+def test_a_failed_metrics_write_stops_cleanly_and_resume_finishes_bit_identically(
+    uninterrupted, tmp_path, monkeypatch, capsys
+):
+    from jaxrl_hb import logging as run_logging
+
+    real_write, writes = run_logging.JsonlWriter.write, []
+
+    def failing_write(self, record):
+        writes.append(record["env_step"])
+        if record["env_step"] == 60:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real_write(self, record)
+
+    out = tmp_path / "run"
+    monkeypatch.setattr(run_logging.JsonlWriter, "write", failing_write)
+    assert main([*TINY, "--out", str(out)]) == EXIT_WRITE_FAILED
+    line = _error_line(capsys)
+    assert line.startswith("error: writing metrics at env step 60 failed (No space left"), line
+    _assert_stopped_cleanly(out, 40, line)
+
+    monkeypatch.setattr(run_logging.JsonlWriter, "write", real_write)
+    assert main(["--resume", str(out)]) == 0
+    assert _records(out) == _records(uninterrupted)

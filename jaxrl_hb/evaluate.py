@@ -57,14 +57,13 @@ def prepare(argv) -> EvalPlan:
     if not steps:
         raise ConfigError(f"run_dir={args.run_dir!r} has no finished checkpoint to evaluate")
     step = steps[-1] if args.step is None else args.step
-    owner = runlock.holder(args.run_dir)
-    in_flight = [name for name in os.listdir(checkpoints) if name.startswith(f"{step}.")]
-    if step not in steps and owner is not None and in_flight:
-        raise ConfigError(
-            f"step={step}: that checkpoint is still being written by the live run (pid "
-            f"{owner['pid']} on {owner['host']}); evaluate it once it is finished"
-        )
     if step not in steps:
+        owner = runlock.holder(args.run_dir)
+        if owner is not None and any(n.startswith(f"{step}.") for n in os.listdir(checkpoints)):
+            raise ConfigError(
+                f"step={step}: that checkpoint is still being written by the live run (pid "
+                f"{owner['pid']} on {owner['host']}); evaluate it once it is finished"
+            )
         raise ConfigError(f"step={step} has no checkpoint in {checkpoints} (there are {steps})")
     if not 0 <= args.video_lane < len(lanes):
         raise ConfigError(

@@ -1,9 +1,9 @@
-"""metrics.jsonl, read: the one reader of a run's records (plots, aggregate, resume and
-the tests use it), their grouping by lane, and the one list of plotted metrics.
+"""metrics.jsonl, read: the one reader of a run's records (plots, aggregate, resume, the
+notebook), their grouping by lane, and the one list of plotted metrics.
 
-A record is one lane's chunk: the keys below, each agent metric its update returned,
-`eval_return` when a periodic evaluation ran, and in a sweep `lane` plus the lane's
-seed and swept values.
+A record is one lane's chunk: env_step, episodes, episode_return, episode_length,
+updates and wall_time; each agent metric its update returned; `eval_return` when a
+periodic evaluation ran; and in a sweep `lane` plus the lane's seed and swept values.
 """
 
 import dataclasses
@@ -12,17 +12,6 @@ import json
 
 from jaxrl_hb.config import RunConfig
 
-# Keys every record has (or may have), whatever the agent.
-STANDARD_KEYS = (
-    "env_step",
-    "episodes",
-    "episode_return",
-    "episode_length",
-    "updates",
-    "eval_return",
-    "wall_time",
-    "lane",
-)
 # A sweep lane's records carry its seed and swept values under their config names.
 CONFIG_FIELDS = frozenset(f.name for f in dataclasses.fields(RunConfig))
 # Agent metrics drawn as curves (the losses figure), in panel order; a run plots those it has.

@@ -356,7 +356,7 @@ def run_chunks(session: Session) -> int | None:
             save_checkpoint(session, step)
         if stopping and not last:
             session.progress.say(
-                f"stopped at env step {records[0]['env_step']:,}; checkpoint saved. "
+                f"stopped at env step {step:,}; checkpoint saved. "
                 f"Resume with: python -m jaxrl_hb.run --resume {out}"
             )
             return EXIT_INTERRUPTED
@@ -365,7 +365,7 @@ def run_chunks(session: Session) -> int | None:
 
 
 def write_failure(session: Session, what: str, err: Exception) -> "WriteFailure":
-    """Stop cleanly after a failed write: orbax's threads shut down, the partial checkpoint
+    """Stop cleanly after a failed write: the failed save settled, the partial checkpoint
     removed, metrics.jsonl cut back to the last good checkpoint (so `--resume` continues
     exactly); returns the one-line error naming what failed and what is kept."""
     from jaxrl_hb import checkpoint, rundir
@@ -411,8 +411,9 @@ def os_reason(err: Exception) -> str:
     for code in WRITE_ERRORS:
         if os.strerror(code) in text:
             return os.strerror(code)
-    lines = text.strip().splitlines()
-    return f"{type(err).__name__}: {(lines[0] if lines else '')[:160]}"
+    from jaxrl_hb import checkpoint
+
+    return checkpoint.describe_error(err)
 
 
 def write_records(session: Session, records: list[dict], step: int) -> None:

@@ -15,6 +15,7 @@ import socket
 from jaxrl_hb.fields import ConfigError
 
 LOCK_FILE = "run.lock"
+UNKNOWN_OWNER = {"pid": "?", "host": "?"}  # a holder whose lock file is not yet written
 
 
 def lock_path(run_dir: str) -> str:
@@ -35,7 +36,7 @@ def holder(run_dir: str) -> dict | None:
         try:
             fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
         except BlockingIOError:
-            return _read(path) or {"pid": "?", "host": "?"}
+            return _read(path) or UNKNOWN_OWNER
         fcntl.flock(fd, fcntl.LOCK_UN)
         return None
     finally:
@@ -47,10 +48,15 @@ def refuse_if_live(run_dir: str, what: str) -> None:
     argument, e.g. "out" or "resume"."""
     owner = holder(run_dir)
     if owner is not None:
-        raise ConfigError(
-            f"{what}={run_dir!r} is in use by a live run (pid {owner['pid']} on "
-            f"{owner['host']}, {LOCK_FILE}): wait for it to finish or stop it first"
-        )
+        raise in_use(run_dir, what, owner)
+
+
+def in_use(run_dir: str, what: str, owner: dict) -> ConfigError:
+    """The one-line error naming the live run that holds `run_dir`."""
+    return ConfigError(
+        f"{what}={run_dir!r} is in use by a live run (pid {owner['pid']} on "
+        f"{owner['host']}, {LOCK_FILE}): wait for it to finish or stop it first"
+    )
 
 
 class RunLock:
@@ -65,11 +71,7 @@ class RunLock:
             fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             os.close(self._fd)
-            owner = _read(path) or {"pid": "?", "host": "?"}
-            raise ConfigError(
-                f"out={run_dir!r} is in use by a live run (pid {owner['pid']} on "
-                f"{owner['host']}, {LOCK_FILE}): wait for it to finish or stop it first"
-            ) from None
+            raise in_use(run_dir, "out", _read(path) or UNKNOWN_OWNER) from None
         self.stale = previous  # a lock file nobody held: its run was killed
         os.ftruncate(self._fd, 0)
         os.write(self._fd, json.dumps({"pid": os.getpid(), "host": socket.gethostname()}).encode())

@@ -53,7 +53,9 @@ def small_fs(tmp_path):
     def mount(size: str, options: str = ""):
         point = tmp_path / f"fs{len(mounted)}"
         point.mkdir()
-        opts = f"size={size}" + (f",{options}" if options else "")
+        # huge=never: where the kernel's tmpfs default is huge pages, every small file
+        # would take 2 MiB and a checkpoint's dozens of files fill the disk by themselves.
+        opts = f"size={size},huge=never" + (f",{options}" if options else "")
         proc = subprocess.run(
             ["mount", "-t", "tmpfs", "-o", opts, "tmpfs", str(point)], capture_output=True
         )
@@ -104,6 +106,8 @@ def test_an_injected_enospc_stops_cleanly_and_resume_finishes_bit_identically(
 
 def _fill(directory):
     """Write zeros under `directory` until its filesystem is full."""
+    free = shutil.disk_usage(directory).free
+    assert free > 4 << 20, f"the run itself left only {free} bytes free: the test cannot fill"
     block = b"\0" * 65536
     with open(os.path.join(directory, "ballast"), "wb") as f:
         try:
@@ -119,7 +123,7 @@ def test_a_disk_that_fills_mid_run_stops_it_cleanly_and_resume_finishes_it(
 ):
     from jaxrl_hb import run
 
-    disk = small_fs("24m")
+    disk = small_fs("32m")
     out = disk / "run"
     real_write = run.write_records
 

@@ -32,14 +32,15 @@ DEFAULT_VARIANTS = "default,default:batch_size=128,default:batch_size=100,paper"
 
 
 def parse_variant(spec: str):
-    """'preset:field=value;field=value' -> validated RunConfig."""
+    """'preset:field=value;field=value' -> validated RunConfig (widths as 128x128)."""
     preset, _, rest = spec.partition(":")
     overrides = {}
     for item in filter(None, rest.split(";")):
         name, value = item.split("=")
         current = getattr(from_preset(preset), name)
         if isinstance(current, tuple):
-            overrides[name] = tuple(int(v) for v in value.split(","))
+            # widths as 256x256: commas already separate the variants
+            overrides[name] = tuple(int(v) for v in value.split("x"))
         elif isinstance(current, bool):
             overrides[name] = value.lower() in ("1", "true")
         else:

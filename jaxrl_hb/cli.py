@@ -50,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(
         prog="python -m jaxrl_hb.run",
         description="Train an algorithm of the registry on its env as one jitted program "
-        f"({', '.join(ALGO_NAMES)}). Values not given come from --preset (default, paper) of "
+        f"({', '.join(ALGO_NAMES)}). Values not given come from the --preset (listed below) of "
         "the --algo; shown defaults are the 'default' preset's. A flag marked [algo only] "
         "is refused with any other --algo.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,

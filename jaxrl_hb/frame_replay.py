@@ -12,6 +12,14 @@ window set to zero (ALE pads a new game's stack with zeros, so replayed stacks e
 ones the agent acted on). Slot t is not a transition when step t was ALE's auto-reset
 (`first_{t+1}`): the sampler then takes a neighbour, which always is one.
 
+With `n_step` n > 1 a sampled transition sums up to n rewards (Mnih et al.'s multi-step
+target as Rainbow and DrQ use it): from slot t it takes rewards r_t .. r_{t+m-1} and
+bootstraps from stack(t + m), where m <= n stops early at a `terminated` step (a life
+loss or game over: no bootstrap) or before an auto-reset slot (a truncated game:
+bootstrap from its final stack), so a return never crosses into another game. gamma is
+then given to the sampler, which returns the discounted sum as `reward` and
+gamma^m (1 - terminated) as `discount`.
+
 `make_frame_buffer` returns a `ReplayBuffer(init, add, sample)` like `buffers.py`'s, with
 the live capacity a state leaf so sweep lanes can wrap at their own memory size.
 """
@@ -27,11 +35,19 @@ from jaxrl_hb.buffers import BufferState
 from jaxrl_hb.envs.atari import FRAME_SHAPE, STACK
 from jaxrl_hb.types import Transition
 
-# Slots t-3 .. t+1: the frames behind one transition's obs and next obs.
+# Slots t-3 .. t+1: the frames behind one (1-step) transition's obs and next obs.
 WINDOW = STACK + 1
-# Unsampleable slots: the 3 oldest (their stack reaches past the ring) and the newest
-# (its next frame is not written yet).
-RESERVED_SLOTS = STACK
+
+
+def window(n_step: int = 1) -> int:
+    """Slots t-3 .. t+n behind an n-step transition from slot t."""
+    return STACK + n_step
+
+
+def reserved_slots(n_step: int = 1) -> int:
+    """Unsampleable slots: the 3 oldest (their stack reaches past the ring) and the n
+    newest (the frames their return reaches are not written yet)."""
+    return STACK - 1 + n_step
 
 
 @struct.dataclass
@@ -78,18 +94,23 @@ def _keep_mask(firsts: chex.Array) -> chex.Array:
     return later_after == 0
 
 
-def make_frame_buffer(max_capacity: int, batch_size: int, num_envs: int) -> "FrameReplay":
+def make_frame_buffer(
+    max_capacity: int, batch_size: int, num_envs: int, n_step: int = 1
+) -> "FrameReplay":
     """A frame ring of `max_capacity // num_envs` time slots x `num_envs` envs.
 
-    add(state, FrameItem) writes one time slot; sample(state, key) -> Transition with
-    obs/next_obs uint8 [batch, 4, 84, 84], action int32 [batch], reward float32,
-    terminated bool. The buffer needs more than STACK + 1 filled slots to sample.
+    add(state, FrameItem) writes one time slot; sample(state, key, gamma=None) ->
+    Transition with obs/next_obs uint8 [batch, 4, 84, 84], action int32 [batch], reward
+    float32, terminated bool (and, for n_step > 1, discount float32: gamma is then
+    required). The buffer needs more than `reserved_slots(n_step)` filled slots to sample.
     """
     max_slots = max_capacity // num_envs
-    if max_slots <= 2 * WINDOW:
+    if n_step < 1:
+        raise ValueError(f"n_step={n_step} must be a positive integer")
+    if max_slots <= 2 * window(n_step):
         raise ValueError(
             f"memory_size={max_capacity} holds only {max_slots} steps of {num_envs} envs; "
-            f"need more than {2 * WINDOW}"
+            f"need more than {2 * window(n_step)}"
         )
     if batch_size > max_capacity:
         raise ValueError(f"batch_size={batch_size} is larger than the replay memory {max_capacity}")
@@ -131,23 +152,27 @@ def make_frame_buffer(max_capacity: int, batch_size: int, num_envs: int) -> "Fra
         )
 
     def slot_of_age(state: BufferState, age: chex.Array) -> chex.Array:
-        """Slot of the transition `age` steps before the newest complete one."""
-        return (state.position - 2 - age) % state.capacity
+        """Slot of the transition `age` steps before the newest complete one (whose n
+        steps of frames are all written)."""
+        return (state.position - 1 - n_step - age) % state.capacity
 
     def num_sampleable(state: BufferState) -> chex.Array:
-        return jnp.maximum(state.size - RESERVED_SLOTS, 1)
+        return jnp.maximum(state.size - reserved_slots(n_step), 1)
 
     def is_transition(state: BufferState, index: SlotIndex) -> chex.Array:
         """bool [batch]: slot t holds a transition (step t was not ALE's auto-reset)."""
         next_slot = (index.time + 1) % state.capacity
         return ~state.data.first[next_slot, index.env]
 
-    def transition_at_lanes(state: BufferState, index: SlotIndex) -> Transition:
-        """Transitions of lane-stacked states (leaves [lanes, ...]; index [lanes, batch]).
+    def transition_at_lanes(state: BufferState, index: SlotIndex, gamma=None) -> Transition:
+        """Transitions of lane-stacked states (leaves [lanes, ...]; index [lanes, batch];
+        gamma [lanes], read only when n_step > 1).
 
         The lane is an explicit gather index, not a vmap axis: XLA CPU runs a gather
         whose operand is vmapped as a slow element-by-element loop (~100 ms per batch).
         """
+        if n_step > 1:
+            return n_step_transition_at_lanes(state, index, gamma)
         num_lanes = index.time.shape[0]
         offsets = jnp.arange(-(STACK - 1), 2)  # t-3 .. t+1
         capacity = state.capacity[:, None, None]
@@ -170,9 +195,48 @@ def make_frame_buffer(max_capacity: int, batch_size: int, num_envs: int) -> "Fra
             terminated=state.data.terminated[lane, t, e],
         )
 
-    def transition_at(state: BufferState, index: SlotIndex) -> Transition:
+    def stacks_at(state: BufferState, lane, slot, env) -> chex.Array:
+        """uint8 [lanes, batch, 4, 84, 84]: stack(slot) for index arrays [lanes, batch]."""
+        slots = (slot[..., None] + jnp.arange(-(STACK - 1), 1)) % state.capacity[:, None, None]
+        lane, env = lane[..., None], env[..., None]
+        keep = _keep_mask(state.data.first[lane, slots, env])
+        return jnp.where(keep[..., None, None], state.data.frame[lane, slots, env], 0)
+
+    def n_step_transition_at_lanes(state: BufferState, index: SlotIndex, gamma) -> Transition:
+        """`transition_at_lanes` for n_step > 1: m <= n rewards, then stack(t + m)."""
+        if gamma is None:
+            raise ValueError(f"an n-step replay (n_step={n_step}) samples with gamma")
+        num_lanes = index.time.shape[0]
+        capacity = state.capacity[:, None, None]
+        lane = jnp.arange(num_lanes)[:, None]
+        lane3, env3 = lane[..., None], index.env[..., None]
+        steps = (index.time[..., None] + jnp.arange(n_step)) % capacity  # t .. t+n-1
+        rewards = state.data.reward[lane3, steps, env3]  # [lanes, batch, n]
+        terminated = state.data.terminated[lane3, steps, env3]
+        # Slot t+k+1 is a transition unless the slot after it starts a game (auto-reset).
+        after_next = (index.time[..., None] + jnp.arange(2, n_step + 1)) % capacity
+        next_is_reset = state.data.first[lane3, after_next, env3]  # [lanes, batch, n-1]
+        goes_on = ~terminated[..., :-1] & ~next_is_reset
+        ones = jnp.ones_like(goes_on[..., :1])
+        counted = jnp.cumprod(jnp.concatenate([ones, goes_on], axis=-1), axis=-1)  # [.., n]
+        m = jnp.sum(counted, axis=-1)  # 1 .. n rewards
+        g = jnp.asarray(gamma, jnp.float32)[:, None, None]
+        powers = g ** jnp.arange(n_step, dtype=jnp.float32)  # [lanes, 1, n]
+        last_terminated = jnp.take_along_axis(terminated, (m - 1)[..., None], axis=-1)[..., 0]
+        bootstrap = g[..., 0] ** m.astype(jnp.float32)
+        return Transition(
+            obs=stacks_at(state, lane, index.time, index.env),
+            action=state.data.action[lane, index.time, index.env].astype(jnp.int32),
+            reward=jnp.sum(jnp.where(counted, powers * rewards, 0.0), axis=-1),
+            next_obs=stacks_at(state, lane, (index.time + m) % capacity[..., 0], index.env),
+            terminated=last_terminated,
+            discount=jnp.where(last_terminated, 0.0, bootstrap),
+        )
+
+    def transition_at(state: BufferState, index: SlotIndex, gamma=None) -> Transition:
         one = jax.tree.map(lambda x: x[None], (state, index))
-        return jax.tree.map(lambda x: x[0], transition_at_lanes(*one))
+        gamma = None if gamma is None else jnp.asarray(gamma)[None]
+        return jax.tree.map(lambda x: x[0], transition_at_lanes(*one, gamma))
 
     def sample_index(state: BufferState, key: chex.PRNGKey) -> SlotIndex:
         age_key, env_key = jax.random.split(key)
@@ -185,12 +249,13 @@ def make_frame_buffer(max_capacity: int, batch_size: int, num_envs: int) -> "Fra
         age = jnp.where(bad, jnp.where(age == count - 1, age - 1, age + 1), age)
         return SlotIndex(slot_of_age(state, age), env)
 
-    def sample(state: BufferState, key: chex.PRNGKey) -> Transition:
-        return transition_at(state, sample_index(state, key))
+    def sample(state: BufferState, key: chex.PRNGKey, gamma=None) -> Transition:
+        return transition_at(state, sample_index(state, key), gamma)
 
-    def sample_lanes(state: BufferState, keys: chex.PRNGKey) -> Transition:
-        """One batch per lane from lane-stacked states; keys [lanes] -> leaves [lanes, batch]."""
-        return transition_at_lanes(state, jax.vmap(sample_index)(state, keys))
+    def sample_lanes(state: BufferState, keys: chex.PRNGKey, gamma=None) -> Transition:
+        """One batch per lane from lane-stacked states; keys [lanes] (gamma [lanes]) ->
+        leaves [lanes, batch]."""
+        return transition_at_lanes(state, jax.vmap(sample_index)(state, keys), gamma)
 
     return FrameReplay(
         init,
@@ -203,6 +268,7 @@ def make_frame_buffer(max_capacity: int, batch_size: int, num_envs: int) -> "Fra
         is_transition,
         transition_at,
         sample_index,
+        n_step,
     )
 
 
@@ -220,3 +286,4 @@ class FrameReplay(NamedTuple):
     is_transition: object
     transition_at: object
     sample_index: object
+    n_step: int = 1

@@ -166,7 +166,8 @@ def make_host_train(
             keys = jax.vmap(lambda k: jax.random.split(k, 3))(key)  # [lanes, 3]
             key = keys[:, 0]
             # Sampled across lanes in one gather (see FrameReplay.sample_lanes), not vmapped.
-            batch = buffer.sample_lanes(state.buffer, keys[:, 1])
+            # gamma is read by an n-step replay only (it sums the rewards).
+            batch = buffer.sample_lanes(state.buffer, keys[:, 1], hparams.gamma)
             agent_state, m, started = lane_map(one_lane, lanes, unroll_lanes)(
                 agent_state, batch, keys[:, 2], hparams, state.env_steps
             )

@@ -24,6 +24,10 @@ class Transition:
     reward: chex.Array  # [...] float32
     next_obs: chex.Array  # [..., obs_dim] float32: the true next obs, before any auto-reset
     terminated: chex.Array  # [...] bool: True only at a real terminal (no bootstrap)
+    # [...] float32, n-step replay only: the factor on the bootstrap value Q(next_obs),
+    # gamma^m (1 - terminated) after m rewards summed into `reward`. None: one step, and
+    # the agent applies its own gamma (every 1-step path, bit for bit as before).
+    discount: chex.Array | None = None
 
 
 def tree_nbytes(tree) -> int:

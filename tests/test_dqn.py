@@ -113,3 +113,115 @@ def test_target_network_is_copied_every_c_updates():
             first_target = state.target_params
         else:
             assert not all(jax.tree.leaves(same_as_online)) and all(jax.tree.leaves(unchanged))
+
+
+def _chain_n_step_batch(env: ChainProbe, n: int, gamma: float) -> Transition:
+    """Every (state, action) of the chain as an n-step transition: the action, then up to
+    n - 1 optimal (right) steps, stopped at the goal. With the optimal continuation the
+    n-step target's fixed point is Q* itself."""
+    rows = []
+    for s in range(env.length - 1):
+        for a in (0, 1):
+            position, ret, done, m = s, 0.0, False, 0
+            for k in range(n):
+                step = 1 if (a if k == 0 else 1) else -1  # the action, then right
+                position = min(max(position + step, 0), env.length - 1)
+                done, m = position == env.length - 1, k + 1
+                reward = float(done)
+                ret += gamma**k * reward
+                if done:
+                    break
+            rows.append((s, a, ret, position, done, 0.0 if done else gamma**m))
+    s, a, ret, nxt, done, discount = map(np.array, zip(*rows))
+    return Transition(
+        obs=jax.nn.one_hot(s, env.length),
+        action=jnp.asarray(a, jnp.int32),
+        reward=jnp.asarray(ret, jnp.float32),
+        next_obs=jax.nn.one_hot(nxt, env.length),
+        terminated=jnp.asarray(done),
+        discount=jnp.asarray(discount, jnp.float32),
+    )
+
+
+@pytest.mark.parametrize("shared_target", [False, True])
+def test_n_step_targets_reach_the_exact_chain_values(shared_target):
+    env, gamma = ChainProbe(num_envs=1, length=5), 0.9
+    batch = _chain_n_step_batch(env, n=3, gamma=gamma)
+    # From state 0, right: no reward in 3 steps, then bootstrap gamma^3 * Q*(3, right).
+    assert float(batch.reward[1]) == 0.0 and float(batch.discount[1]) == pytest.approx(0.729)
+    agent = make_dqn(MLPQNetwork((64, 64), 2), jnp.zeros((5,)), 2, shared_target=shared_target)
+    hp = dqn_hparams(gamma=gamma, target_update_every=1 if shared_target else 20)
+    state = agent.init(jax.random.key(0), hp)
+
+    @jax.jit
+    def train(state):
+        def one(state, key):
+            return agent.update(state, batch, hp, key)[0], None
+
+        return jax.lax.scan(one, state, jax.random.split(jax.random.key(1), 3000))[0]
+
+    state = train(state)
+    q = MLPQNetwork((64, 64), 2).apply(state.params, jnp.eye(5)[:4])
+    np.testing.assert_allclose(q, env.optimal_q(gamma), atol=0.02)
+
+
+def test_a_shared_target_equals_a_target_copied_every_update():
+    net = MLPQNetwork((16,), 3)
+    rng = np.random.default_rng(0)
+    batch = Transition(
+        obs=jnp.asarray(rng.normal(size=(8, 4)), jnp.float32),
+        action=jnp.asarray(rng.integers(0, 3, 8), jnp.int32),
+        reward=jnp.asarray(rng.normal(size=8), jnp.float32),
+        next_obs=jnp.asarray(rng.normal(size=(8, 4)), jnp.float32),
+        terminated=jnp.asarray(rng.random(8) < 0.2),
+    )
+    hp = dqn_hparams(target_update_every=1, lr=0.05)
+    states = []
+    for shared in (False, True):
+        agent = make_dqn(net, jnp.zeros((4,)), 3, double=True, shared_target=shared)
+        state = agent.init(jax.random.key(0), hp)
+        for n in range(5):
+            state, _ = jax.jit(agent.update)(state, batch, hp, jax.random.key(n))
+        states.append(state.params)
+    for a, b in zip(jax.tree.leaves(states[0]), jax.tree.leaves(states[1])):
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+
+
+def test_random_shift_moves_each_stack_by_its_own_offset_within_the_edge_padding():
+    from jaxrl_hb.algos.dqn.augment import random_shift
+
+    rng = np.random.default_rng(0)
+    stacks = rng.integers(0, 256, (64, 4, 84, 84), np.uint8)
+    shifted = np.asarray(random_shift(jax.random.key(3), jnp.asarray(stacks)))
+    assert shifted.shape == stacks.shape and shifted.dtype == np.uint8
+    padded = np.pad(stacks, ((0, 0), (0, 0), (4, 4), (4, 4)), mode="edge")
+    offsets = []
+    for i in range(64):  # each crop is one of the 81 windows of its padded stack
+        found = [
+            (dy, dx)
+            for dy in range(9)
+            for dx in range(9)
+            if np.array_equal(shifted[i], padded[i, :, dy : dy + 84, dx : dx + 84])
+        ]
+        assert len(found) == 1
+        offsets.append(found[0])
+    assert len(set(offsets)) > 20  # drawn per stack, not one shift for the batch
+    # s and s' get their own shifts inside the update (different keys).
+    again = np.asarray(random_shift(jax.random.key(4), jnp.asarray(stacks)))
+    assert not np.array_equal(again, shifted)
+
+
+def test_dueling_head_advantage_is_mean_zero_and_q_averages_to_the_value():
+    from jaxrl_hb.algos.dqn.networks import DuelingHead
+
+    head = DuelingHead(num_actions=4, hidden=32)
+    features = jax.random.normal(jax.random.key(0), (10, 50))
+    params = head.init(jax.random.key(1), features)
+    q = head.apply(params, features)
+    value, advantage = head.apply(params, features, method=DuelingHead.streams)
+    assert q.shape == (10, 4) and value.shape == (10, 1)
+    np.testing.assert_allclose(q.mean(axis=-1), value[:, 0], rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(q - value, advantage - advantage.mean(-1, keepdims=True), atol=1e-6)
+    net = NatureQNetwork(num_actions=4, dueling=True)
+    stacks = jnp.zeros((2, 4, 84, 84), jnp.uint8)
+    assert net.apply(net.init(jax.random.key(0), stacks[:1]), stacks).shape == (2, 4)

@@ -117,6 +117,12 @@ DQN_BAD_INPUTS = [
     ),
     (["--algo", "dqn", "--preset", "nature"], "preset='nature'"),
     (["--algo", "dqn", "--distributed"], "distributed=True is invalid: must be off for --algo dqn"),
+    (["--algo", "dqn", "--n-step", "0"], "n-step=0 is invalid: must be a positive integer"),
+    (
+        ["--algo", "dqn", "--preset", "data-efficient", "--learning-starts", "100"],
+        "learning-starts=100 is invalid: must be >= 120 (one chunk of 8 env steps plus 28",
+    ),
+    (["--algo", "ddpg", "--dueling"], "--dueling is a dqn setting: --algo ddpg does not use it"),
 ]
 
 
@@ -138,3 +144,17 @@ def test_paper_preset_is_table_i():
     assert (cfg.epsilon_start, cfg.epsilon_end) == (1.0, 0.1)
     assert (cfg.memory_size, cfg.batch_size, cfg.double_dqn) == (200_000, 32, False)
     assert cfg.env == "breakout"
+
+
+def test_data_efficient_preset_is_drq_epsilon():
+    from jaxrl_hb.cli import parse_config
+
+    cfg = parse_config(["--algo", "dqn", "--preset", "data-efficient"])
+    assert (cfg.n_step, cfg.dueling, cfg.augment, cfg.double_dqn) == (10, True, True, True)
+    assert (cfg.train_frequency, cfg.target_update_every, cfg.updates_per_period) == (1, 1, 4)
+    assert (cfg.epsilon_end, cfg.explore_steps, cfg.learning_starts) == (0.01, 5_000, 1_600)
+    assert (cfg.lr, cfg.eval_epsilon, cfg.total_steps) == (1e-4, 0.001, 100_000)
+    # The paper and default presets keep one-step targets and plain heads.
+    for preset in ("paper", "default"):
+        other = parse_config(["--algo", "dqn", "--preset", preset])
+        assert (other.n_step, other.dueling, other.augment) == (1, False, False)

@@ -132,3 +132,132 @@ def test_laned_sampler_and_writer_equal_the_per_lane_ones():
         want = buffer.add(state, jax.tree.map(lambda x: x[lane], item))
         for a, b in zip(jax.tree.leaves(written), jax.tree.leaves(want)):
             np.testing.assert_array_equal(a[lane], b)
+
+
+def _fill_actions(host, buffer, capacity, actions):
+    """`_fill` with the given actions [steps, envs] (rewards are the actions: CountingHost)."""
+    obs = host.reset(host_seeds([0], host.num_envs))
+    first = np.ones(host.num_envs, bool)
+    state, add, reference = buffer.init(capacity), jax.jit(buffer.add), []
+    for action in actions:
+        out = host.step(action)
+        item = FrameItem(obs[:, -1], action, np.clip(out.reward, -1, 1), out.terminated, first)
+        state = add(state, jax.tree.map(jnp.asarray, item))
+        reference.append((obs, action, np.clip(out.reward, -1, 1), out.terminated, first))
+        obs, first = out.obs, out.first
+    return state, reference
+
+
+def _all_slots(buffer, state, num_envs, gamma):
+    count = int(buffer.num_sampleable(state))
+    ages = np.repeat(np.arange(count), num_envs)
+    envs = np.tile(np.arange(num_envs), count)
+    index = SlotIndex(jax.vmap(lambda a: buffer.slot_of_age(state, a))(ages), jnp.asarray(envs))
+    got = buffer.transition_at(state, index, gamma)
+    return ages, envs, np.asarray(buffer.is_transition(state, index)), got
+
+
+def _n_step_reference(reference, g, e, n, gamma):
+    """The n-step transition from env step g of env e, walked step by step."""
+    ret, m = 0.0, 0
+    for k in range(n):
+        _, _, reward, terminated, _ = reference[g + k]
+        ret, m = ret + gamma**k * reward[e], k + 1
+        if terminated[e]:
+            break
+        if k + 1 < n and reference[g + k + 2][4][e]:  # step g+k+1 was the auto-reset
+            break
+    done = bool(reference[g + m - 1][3][e])
+    return ret, reference[g + m][0][e], done, 0.0 if done else gamma**m
+
+
+def test_n_step_returns_by_hand_across_a_life_loss_a_game_end_and_the_wrap():
+    """1 env, games of 7 steps, a life lost at step 4 and the game over at 7 (both
+    `terminated`), rewards r = 1, 0, 1, 1, 0, 1, 1 (the actions), n = 3, gamma = 0.5."""
+    host = CountingHost(num_envs=1, game_length=7, life_every=4)
+    buffer = make_frame_buffer(20, batch_size=4, num_envs=1, n_step=3)
+    # 3 games of 8 slots (7 steps + the auto-reset) and 3 steps of a 4th: the ring of 20
+    # slots has wrapped (it holds steps 7-26); the hand values are the third game's.
+    pattern = [1, 0, 1, 1, 0, 1, 1, 0]  # the 8th goes to the auto-reset
+    actions = np.array([[pattern[g % 8]] for g in range(27)])
+    state, reference = _fill_actions(host, buffer, None, actions)
+    ages, _, valid, got = _all_slots(buffer, state, 1, 0.5)
+    by_step = {27 - 1 - 3 - int(a): row for row, a in enumerate(ages)}  # env step -> row
+    frame = lambda x: int(np.asarray(x)[-1, 0, 0])  # noqa: E731  (seed 0: step t of game)
+    # step: (return, next obs's game step, terminated, discount)
+    hand = {
+        16: (1 + 0.5 * 0 + 0.25 * 1, 3, False, 0.125),  # 3 rewards, bootstrap from t=3
+        17: (0 + 0.5 * 1 + 0.25 * 1, 4, True, 0.0),  # reaches the life loss: stops there
+        18: (1 + 0.5 * 1, 4, True, 0.0),
+        19: (1.0, 4, True, 0.0),  # the life-loss step itself
+        20: (0 + 0.5 * 1 + 0.25 * 1, 7, True, 0.0),  # up to the game over
+        22: (1.0, 7, True, 0.0),
+    }
+    for step, (ret, next_t, done, discount) in hand.items():
+        row = by_step[step]
+        assert valid[row]
+        assert float(got.reward[row]) == pytest.approx(ret)
+        assert frame(got.next_obs[row]) == next_t and frame(got.obs[row]) == step % 8
+        assert bool(got.terminated[row]) == done and float(got.discount[row]) == discount
+    assert not valid[by_step[23]]  # the auto-reset slot is no transition
+    # The ring holds steps 7-26; the oldest sampleable is the first whose stack is in it.
+    assert min(by_step) == 27 - 20 + 3 and max(by_step) == 27 - 1 - 3
+
+
+@pytest.mark.parametrize("truncate_after", [0, 5])
+def test_n_step_transitions_match_a_step_by_step_walk(truncate_after):
+    """Every sampleable slot of a wrapped 2-env ring, games ended by terminals or cut by a
+    time limit: returns never reach into the next game; a cut game bootstraps from its
+    final stack."""
+    n, gamma = 4, 0.9
+    host = CountingHost(num_envs=2, game_length=9, life_every=4, truncate_after=truncate_after)
+    buffer = make_frame_buffer(2 * 30, batch_size=8, num_envs=2, n_step=n)
+    actions = np.random.default_rng(0).integers(0, 4, (97, 2))
+    state, reference = _fill_actions(host, buffer, None, actions)
+    ages, envs, valid, got = _all_slots(buffer, state, 2, gamma)
+    bootstrapped_cut = 0
+    for row, (age, e) in enumerate(zip(ages, envs)):
+        g = len(reference) - 1 - n - age
+        assert valid[row] == (not reference[g + 1][4][e])
+        if not valid[row]:
+            continue
+        ret, next_obs, done, discount = _n_step_reference(reference, g, e, n, gamma)
+        np.testing.assert_allclose(float(got.reward[row]), ret, rtol=1e-6)
+        np.testing.assert_array_equal(got.obs[row], reference[g][0][e])
+        np.testing.assert_array_equal(got.next_obs[row], next_obs)
+        assert bool(got.terminated[row]) == done
+        np.testing.assert_allclose(float(got.discount[row]), discount, rtol=1e-6)
+        bootstrapped_cut += (not done) and discount > gamma**n + 1e-6  # m < n rewards
+    assert (bootstrapped_cut > 0) == (truncate_after > 0)
+
+
+def test_n_step_sampling_needs_gamma_and_a_positive_n():
+    buffer = make_frame_buffer(2 * 30, batch_size=8, num_envs=2, n_step=3)
+    state, _ = _fill_actions(CountingHost(num_envs=2), buffer, None, np.ones((40, 2), int))
+    with pytest.raises(ValueError, match="samples with gamma"):
+        buffer.sample(state, jax.random.key(0))
+    assert buffer.sample(state, jax.random.key(0), 0.99).discount.shape == (8,)
+    with pytest.raises(ValueError, match="n_step=0"):
+        make_frame_buffer(2 * 30, batch_size=8, num_envs=2, n_step=0)
+
+
+def test_laned_n_step_sampler_uses_each_lanes_gamma():
+    buffer = make_frame_buffer(2 * 30, batch_size=24, num_envs=2, n_step=3)
+    actions = np.random.default_rng(2).integers(0, 4, (50, 2))
+    states = [
+        _fill_actions(CountingHost(2, game_length=g, life_every=5), buffer, None, actions)[0]
+        for g in (9, 12)
+    ]
+    laned = jax.tree.map(lambda *x: jnp.stack(x), *states)
+    keys, gammas = jax.random.split(jax.random.key(7), 2), jnp.array([0.99, 0.5])
+    got = jax.jit(buffer.sample_lanes)(laned, keys, gammas)
+    for lane, state in enumerate(states):
+        want = buffer.sample(state, keys[lane], gammas[lane])
+        for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(want)):
+            np.testing.assert_allclose(a[lane], b, rtol=1e-6)
+    # Bootstrapped discounts are gamma^m of each lane's own gamma.
+    for lane, gamma in enumerate((0.99, 0.5)):
+        d = np.asarray(got.discount[lane])
+        live = d[d > 0]
+        powers = gamma ** np.arange(1, 4)
+        assert len(live) and np.isclose(live[:, None], powers, rtol=1e-5).any(axis=1).all()

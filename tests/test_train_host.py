@@ -139,3 +139,30 @@ def test_lanes_train_the_same_vmapped_or_unrolled(two_lanes):
     np.testing.assert_allclose(
         history[-1].agent["loss"], vmapped_history[-1].agent["loss"], rtol=1e-4
     )
+
+
+def test_data_efficient_pieces_train_through_the_host_loop():
+    """n-step replay, dueling head, random shifts and a shared target, on 2 lanes of
+    different gamma: one update per agent step once learning starts."""
+    config = _config(
+        n_step=3,
+        dueling=True,
+        augment=True,
+        train_frequency=1,
+        target_update_every=1,
+        periods_per_chunk=4,
+        learning_starts=2 * 24,
+        sweep=(("gamma", (0.99, 0.5)),),
+    )
+    assert config.updates_per_period == config.num_envs  # 1 update per agent step
+    lane_configs = lanes(config)
+    state, history, _ = _train(config, lane_configs, chunks=9)
+    updates = sum(int(m.updates[0]) for m in history)
+    periods = 9 * config.periods_per_chunk
+    learning = sum(1 for p in range(periods) if (p + 1) * config.num_envs >= config.learning_starts)
+    assert updates == learning * config.num_envs  # one per agent step of those periods
+    assert np.isfinite([m.agent["loss"] for m in history[-3:]]).all()
+    assert "DuelingHead_0" in state.agent.params["params"]
+    same = jax.tree.map(np.array_equal, state.agent.target_params, state.agent.params)
+    assert all(jax.tree.leaves(same))  # refreshed on every update
+    assert [lane.gamma for lane in lane_configs] == [0.99, 0.5]

@@ -214,17 +214,22 @@ class CountingHost:
     Frame pixel values are `(seed + t) % 251` for env step t of the current game, so a
     stack tells which steps it came from. Each game lasts `game_length` steps with a life
     lost every `life_every` steps; the reward is the action taken (to check ordering).
-    `calls` counts steps, `actions` records every action array received.
+    With `truncate_after` > 0 a game is cut (truncated, as ALE's time limit does, not
+    terminated) after that many steps instead. `calls` counts steps, `actions` records
+    every action array received.
     """
 
     num_actions = BREAKOUT_ACTIONS
     obs_shape = (STACK,) + FRAME_SHAPE
     obs_dtype = np.uint8
 
-    def __init__(self, num_envs: int, game_length: int = 7, life_every: int = 3):
+    def __init__(
+        self, num_envs: int, game_length: int = 7, life_every: int = 3, truncate_after: int = 0
+    ):
         self.num_envs = num_envs
         self.game_length = game_length
         self.life_every = life_every
+        self.truncate_after = truncate_after
         self.calls = 0
         self.actions: list[np.ndarray] = []
 
@@ -255,20 +260,22 @@ class CountingHost:
         self.t = np.where(starting, 0, self.t + 1)
         self.lives = np.where(starting, 5, 5 - self.t // self.life_every)
         game_ended = (self.t >= self.game_length) & ~starting
+        cut = self.truncate_after > 0 and self.t >= self.truncate_after
+        truncated = cut & ~starting & ~game_ended
         new_frame = self._frame(self.seeds + self.t)
         zero = np.zeros_like(new_frame)
         fresh = starting[:, None, None]
         self._stack = [np.where(fresh, zero, f) for f in self._stack[1:]] + [new_frame]
         reward = np.where(starting, 0.0, actions.astype(np.float32))
         terminated, over, score, length = self._book.advance(
-            reward, self.lives, game_ended, np.zeros(self.num_envs, bool), starting
+            reward, self.lives, game_ended, truncated, starting
         )
         self._pending_reset = over
         return HostStep(
             obs=self._obs(),
             reward=reward.astype(np.float32),
             terminated=terminated,
-            truncated=np.zeros(self.num_envs, bool),
+            truncated=truncated,
             first=starting,
             game_over=over,
             game_score=score,

@@ -3,10 +3,14 @@
 Loss: Huber(Q(s, a) - y) averaged over the batch, with
   y = r + gamma * (1 - terminated) * Q'(s', argmax_a' Q(s', a'))   (double DQN), or
   y = r + gamma * (1 - terminated) * max_a' Q'(s', a')             (the paper's DQN).
+With an n-step replay, r is the sampled discounted n-step return and the batch's
+`discount` (gamma^m (1 - terminated)) replaces gamma * (1 - terminated).
 The target network Q' is a copy of Q refreshed every `target_update_every` updates.
 Actions are epsilon-greedy, epsilon falling linearly from `epsilon_start` to
 `epsilon_end` over the first `explore_steps` env steps (the paper: 1 -> 0.1 over 800k).
 """
+
+from collections.abc import Callable
 
 import chex
 import jax
@@ -61,10 +65,21 @@ def td_loss(params, q_network, batch: Transition, target_q: chex.Array):
     return jnp.mean(optax.huber_loss(q, target_q)), q
 
 
-def make_dqn(q_network: nn.Module, obs_example: chex.Array, num_actions: int, double: bool = True):
+def make_dqn(
+    q_network: nn.Module,
+    obs_example: chex.Array,
+    num_actions: int,
+    double: bool = True,
+    augment: Callable | None = None,
+    shared_target: bool = False,
+):
     """Build DQN's pure functions for a Q-network mapping obs [..., *obs_shape] -> [..., A].
 
     obs_example: one observation without batch axis (shape and dtype for init).
+    augment(key, obs [batch, ...]) -> obs: applied to s and s' with their own keys in
+    every update (e.g. `augment.random_shift`); None: no augmentation.
+    shared_target: the caller guarantees the target is refreshed on every update
+    (target_update_every == 1), so Q' = Q and s' needs one forward pass, not two.
     """
 
     def init(key: chex.PRNGKey, hparams: DQNHParams) -> DQNState:
@@ -88,16 +103,28 @@ def make_dqn(q_network: nn.Module, obs_example: chex.Array, num_actions: int, do
         explore = jax.random.uniform(explore_key, (n,)) < epsilon_at(hparams, env_step)
         return jnp.where(explore, random_action, greedy(state, obs))
 
-    def update(state: DQNState, batch: Transition, hparams: DQNHParams, key: chex.PRNGKey):
-        del key  # DQN's update is deterministic given the batch
-        next_target_q = q_network.apply(state.target_params, batch.next_obs)  # [batch, A]
-        if double:
-            next_action = jnp.argmax(q_network.apply(state.params, batch.next_obs), axis=-1)
+    def next_value(state: DQNState, next_obs: chex.Array) -> chex.Array:
+        """[batch]: Q'(s', a*) with a* the online (double) or target argmax."""
+        next_target_q = q_network.apply(state.target_params, next_obs)  # [batch, A]
+        if double and not shared_target:
+            next_action = jnp.argmax(q_network.apply(state.params, next_obs), axis=-1)
         else:
             next_action = jnp.argmax(next_target_q, axis=-1)
-        next_q = jnp.take_along_axis(next_target_q, next_action[:, None], axis=-1)[:, 0]
-        not_done = 1.0 - batch.terminated.astype(jnp.float32)
-        target_q = jax.lax.stop_gradient(batch.reward + hparams.gamma * not_done * next_q)
+        return jnp.take_along_axis(next_target_q, next_action[:, None], axis=-1)[:, 0]
+
+    def update(state: DQNState, batch: Transition, hparams: DQNHParams, key: chex.PRNGKey):
+        # Without augmentation DQN's update is deterministic given the batch.
+        if augment is not None:
+            obs_key, next_key = jax.random.split(key)
+            batch = batch.replace(
+                obs=augment(obs_key, batch.obs), next_obs=augment(next_key, batch.next_obs)
+            )
+        next_q = next_value(state, batch.next_obs)
+        if batch.discount is None:
+            not_done = 1.0 - batch.terminated.astype(jnp.float32)
+            target_q = jax.lax.stop_gradient(batch.reward + hparams.gamma * not_done * next_q)
+        else:
+            target_q = jax.lax.stop_gradient(batch.reward + batch.discount * next_q)
 
         (loss, q), grads = jax.value_and_grad(td_loss, has_aux=True)(
             state.params, q_network, batch, target_q

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 from jaxrl_hb.algos.dqn.agent import DQNHParams
 from jaxrl_hb.fields import hparams_from, reject, setting
-from jaxrl_hb.frame_replay import WINDOW
+from jaxrl_hb.frame_replay import window
 
 # How DQN lanes share a computation (recipe.lanes_unrolled): auto picks per backend.
 LANE_BATCHING = ("auto", "vmap", "unroll")
@@ -23,6 +23,13 @@ class DQNSettings:
     explore_steps: int = setting(250_000, "env steps over which epsilon falls linearly")
     target_update_every: int = setting(250, "gradient updates between target-network copies")
     double_dqn: bool = setting(True, "double-DQN targets (online argmax, target value)")
+    n_step: int = setting(
+        1, "n-step returns: sum up to n rewards, cut at a life loss or game end, >= 1"
+    )
+    dueling: bool = setting(False, "dueling Q head: value and advantage streams")
+    augment: bool = setting(
+        False, "random shifts (+-4 px, edge padded) of s and s' in every update (DrQ)"
+    )
     # False by default so that run directories written before this field existed (which
     # played without it) resume unchanged; both presets turn it on.
     fire_on_life_loss: bool = setting(
@@ -65,6 +72,29 @@ PRESETS = {
     # The paper's Table I: lr 2.5e-4, gamma 0.99, 800k explore steps, epsilon 1 -> 0.1,
     # memory 200k, batch 32. What it leaves open follows Mnih et al. 2015: plain (not
     # double) DQN, 50k steps before learning, a target copy every 10k updates.
+    # DrQ(epsilon)-style for the Atari-100k budget (Kostrikov et al. 2020; Agarwal et al.
+    # 2021): 10-step returns, double + dueling, random shifts, one update per agent step
+    # with the target refreshed on every update, epsilon 1 -> 0.01 over 5k steps,
+    # learning from 1,600 steps, near-greedy (0.001) evaluation. Chunks of 2 periods
+    # (8 updates): unrolled on CPU, 8 periods of 4 updates would take minutes to compile.
+    "data-efficient": dict(
+        _SHARED,
+        total_steps=100_000,
+        memory_size=100_000,
+        learning_starts=1_600,
+        explore_steps=5_000,
+        epsilon_end=0.01,
+        lr=1e-4,
+        n_step=10,
+        dueling=True,
+        augment=True,
+        double_dqn=True,
+        train_frequency=1,
+        target_update_every=1,
+        eval_epsilon=0.001,
+        periods_per_chunk=2,
+        checkpoint_every=625,
+    ),
     "paper": dict(
         _SHARED,
         lr=2.5e-4,
@@ -113,15 +143,18 @@ def validate(config) -> None:
     small = min(config.num_envs, config.train_frequency)
     if big % small:
         reject(config, "train_frequency", f"a divisor or multiple of num-envs ({config.num_envs})")
-    if config.memory_size // config.num_envs <= 2 * WINDOW:
-        reject(config, "memory_size", f"> {2 * WINDOW} steps of num-envs ({config.num_envs}) envs")
+    if config.n_step < 1:
+        reject(config, "n_step", "a positive integer (1: one-step targets)")
+    slots = 2 * window(config.n_step)
+    if config.memory_size // config.num_envs <= slots:
+        reject(config, "memory_size", f"> {slots} steps of num-envs ({config.num_envs}) envs")
     # A chunk samples from the replay as it was at the chunk's start (train_host.py), so
-    # learning may start only once a chunk's worth plus one stack window is in.
-    first_batch = env_steps_per_chunk(config) + 2 * WINDOW * config.num_envs
+    # learning may start only once a chunk's worth plus one transition's window is in.
+    first_batch = env_steps_per_chunk(config) + slots * config.num_envs
     if config.learning_starts < first_batch:
         reject(
             config,
             "learning_starts",
             f">= {first_batch} (one chunk of {env_steps_per_chunk(config)} env steps plus "
-            f"{2 * WINDOW} steps of num-envs {config.num_envs})",
+            f"{slots} steps of num-envs {config.num_envs})",
         )

@@ -18,6 +18,7 @@ class NatureQNetwork(nn.Module):
 
     num_actions: int
     conv_kernel_init: Callable = lecun_normal_1d  # flax's lecun_normal, compiled faster
+    dueling: bool = False  # Wang et al. 2016's value and advantage streams (DuelingHead)
 
     @nn.compact
     def __call__(self, obs):
@@ -27,8 +28,36 @@ class NatureQNetwork(nn.Module):
         x = nn.relu(conv(64, (4, 4), strides=(2, 2))(x))
         x = nn.relu(conv(64, (3, 3), strides=(1, 1))(x))
         x = x.reshape(x.shape[:-3] + (-1,))
+        if self.dueling:
+            return DuelingHead(self.num_actions)(x)
         x = nn.relu(nn.Dense(512)(x))
         return nn.Dense(self.num_actions)(x)
+
+
+class DuelingHead(nn.Module):
+    """Q = V + A - mean_a A from two 512-unit streams: features [..., F] -> [..., A].
+
+    The value stream learns from every action's target, which speeds up learning where
+    most actions are worth about the same (most of Breakout's frames).
+    """
+
+    num_actions: int
+    hidden: int = 512
+
+    def setup(self):
+        self.value = nn.Dense(self.hidden)
+        self.value_out = nn.Dense(1)
+        self.advantage = nn.Dense(self.hidden)
+        self.advantage_out = nn.Dense(self.num_actions)
+
+    def streams(self, features):
+        """(value [..., 1], advantage [..., A]) before they are combined."""
+        value = self.value_out(nn.relu(self.value(features)))
+        return value, self.advantage_out(nn.relu(self.advantage(features)))
+
+    def __call__(self, features):
+        value, advantage = self.streams(features)
+        return value + advantage - jnp.mean(advantage, axis=-1, keepdims=True)
 
 
 class MLPQNetwork(nn.Module):

@@ -14,6 +14,7 @@ import numpy as np
 
 from jaxrl_hb.algos.base import Policy, Runtime
 from jaxrl_hb.algos.dqn.agent import make_dqn
+from jaxrl_hb.algos.dqn.augment import random_shift
 from jaxrl_hb.algos.dqn.config import env_steps_per_chunk, to_hparams
 from jaxrl_hb.algos.dqn.networks import NatureQNetwork
 from jaxrl_hb.envs.atari import (
@@ -68,8 +69,16 @@ def default_host_factory(config):
 def build_agent(config):
     """The Nature-CNN DQN agent on 4x84x84 uint8 Breakout stacks (no state is built)."""
     obs_example = jnp.zeros((STACK,) + FRAME_SHAPE, jnp.uint8)
-    q_network = NatureQNetwork(BREAKOUT_ACTIONS)
-    return make_dqn(q_network, obs_example, BREAKOUT_ACTIONS, double=config.double_dqn)
+    q_network = NatureQNetwork(BREAKOUT_ACTIONS, dueling=config.dueling)
+    return make_dqn(
+        q_network,
+        obs_example,
+        BREAKOUT_ACTIONS,
+        double=config.double_dqn,
+        augment=random_shift if config.augment else None,
+        shared_target=config.target_update_every == 1
+        and "target_update_every" not in dict(config.sweep),
+    )
 
 
 def build_policy(config, lanes: list, host_factory=None) -> Policy:
@@ -90,7 +99,7 @@ def build_runtime(config, lanes: list, host_factory=None) -> Runtime:
     host = host_factory(num_lanes * envs)
     policy = build_policy(config, lanes, host_factory)
     agent = policy.agent
-    buffer = make_frame_buffer(config.memory_size, config.batch_size, envs)
+    buffer = make_frame_buffer(config.memory_size, config.batch_size, envs, config.n_step)
     trainer = make_host_train(
         make_host_step(host),
         agent,

@@ -7,6 +7,7 @@ the batched kernels a grouped convolution) and `unrolled=True`. Repeats interlea
 medians reported, per lane update and for all lanes.
 
     python benchmarks/cnn_update.py [--lanes 1,2,6] [--repeats 5] [--calls 5]
+        [--presets default,data-efficient]   # each preset's update (1 lane), side by side
 """
 
 import argparse
@@ -34,28 +35,32 @@ from jaxrl_hb.types import Transition  # noqa: E402
 BATCH = 32
 
 
-def random_batches(num_lanes: int, seed: int = 0) -> Transition:
-    """Transition with leaves [lanes, 32, ...]: uint8 stacks [4, 84, 84], as replay gives."""
+def random_batches(num_lanes: int, seed: int = 0, n_step: int = 1) -> Transition:
+    """Transition with leaves [lanes, 32, ...]: uint8 stacks [4, 84, 84], as replay gives
+    (with an n-step replay's `discount` when n_step > 1)."""
     rng = np.random.default_rng(seed)
     stacks = lambda: rng.integers(0, 256, (num_lanes, BATCH, 4, 84, 84), np.uint8)  # noqa: E731
+    terminated = rng.random((num_lanes, BATCH)) < 0.05
+    discount = np.where(terminated, 0.0, 0.99**n_step).astype(np.float32)
     return Transition(
         obs=jnp.asarray(stacks()),
         action=jnp.asarray(rng.integers(0, 4, (num_lanes, BATCH)), jnp.int32),
         reward=jnp.asarray(rng.integers(0, 2, (num_lanes, BATCH)), jnp.float32),
         next_obs=jnp.asarray(stacks()),
-        terminated=jnp.asarray(rng.random((num_lanes, BATCH)) < 0.05),
+        terminated=jnp.asarray(terminated),
+        discount=jnp.asarray(discount) if n_step > 1 else None,
     )
 
 
-def build(num_lanes: int, unrolled: bool):
+def build(num_lanes: int, unrolled: bool, preset: str = "default"):
     """A jitted call doing one update in every lane, with its inputs; returns call()."""
-    config = validate(from_preset("default", algo="dqn", seeds=num_lanes))
+    config = validate(from_preset(preset, algo="dqn", seeds=num_lanes))
     lane_configs = lanes(config)
     agent = ALGOS["dqn"].build_agent(config)
     hparams = stack_lanes(lane_configs)
     keys = jax.random.split(jax.random.key(0), num_lanes)
     state = jax.vmap(agent.init)(keys, hparams)
-    batch = random_batches(num_lanes)
+    batch = random_batches(num_lanes, n_step=config.n_step)
     update = jax.jit(lane_map(agent.update, num_lanes, unrolled))
 
     def call():
@@ -70,20 +75,18 @@ def main():
     parser.add_argument("--lanes", default="1,2,6", help="lane counts, comma separated")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--calls", type=int, default=5, help="updates per timed repeat")
+    parser.add_argument(
+        "--presets", default="", help="compare these DQN presets' updates at 1 lane instead"
+    )
     args = parser.parse_args()
+    if args.presets:
+        return compare_presets(args.presets.split(","), args.repeats, args.calls)
 
     calls = {}
     for count in (int(n) for n in args.lanes.split(",")):
         for unrolled in (False, True) if count > 1 else (True,):
             calls[(count, "unroll" if unrolled else "vmap")] = build(count, unrolled)
-    seconds = {case: [] for case in calls}
-    for _ in range(args.repeats):
-        for case, call in calls.items():
-            start = time.perf_counter()
-            for _ in range(args.calls):
-                out = call()
-            jax.block_until_ready(out)
-            seconds[case].append((time.perf_counter() - start) / args.calls)
+    seconds = time_calls(calls, args.repeats, args.calls)
     header = ("lanes", "mapping", "ms, all lanes", "ms per lane", "vs vmap")
     print("\n{:>5s} {:>8s} {:>14s} {:>12s} {:>8s}".format(*header))
     medians = {}
@@ -100,6 +103,29 @@ def main():
             "seconds": {f"{c} lanes, {m}": t for (c, m), t in seconds.items()},
         },
     )
+
+
+def time_calls(calls: dict, repeats: int, per_repeat: int) -> dict:
+    """{case: [seconds per call]} over `repeats` interleaved rounds of `per_repeat` calls."""
+    seconds = {case: [] for case in calls}
+    for _ in range(repeats):
+        for case, call in calls.items():
+            start = time.perf_counter()
+            for _ in range(per_repeat):
+                out = call()
+            jax.block_until_ready(out)
+            seconds[case].append((time.perf_counter() - start) / per_repeat)
+    return seconds
+
+
+def compare_presets(presets: list, repeats: int, per_repeat: int):
+    """One lane's update of each preset, interleaved; ms and ratio to the first."""
+    seconds = time_calls({p: build(1, True, p) for p in presets}, repeats, per_repeat)
+    medians = {p: 1000 * float(np.median(t)) for p, t in seconds.items()}
+    print(f"\n{'preset':>16s} {'ms/update':>10s} {'vs ' + presets[0]:>14s}")
+    for preset, ms in medians.items():
+        print(f"{preset:>16s} {ms:10.1f} {medians[presets[0]] / ms:13.2f}x")
+    write_result("cnn_update_presets", {"median_ms": medians, "seconds": seconds})
 
 
 if __name__ == "__main__":

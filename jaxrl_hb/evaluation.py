@@ -1,9 +1,26 @@
 """The greedy-evaluation record that `run.py` (eval.json at the end of training) and
 `evaluate.py` (evaluations/step_<N>/eval.json) both write."""
 
+import dataclasses
+
 import numpy as np
 
-from jaxrl_hb.config import RunConfig, lane_values
+from jaxrl_hb.algos import ALGOS
+from jaxrl_hb.config import RunConfig, from_preset, lane_values
+
+# Fields that change where a run goes or what it records, not what it learns.
+_NOT_LEARNING = (
+    "seed",
+    "seeds",
+    "out",
+    "force",
+    "total_steps",
+    "eval_every",
+    "eval_episodes",
+    "checkpoint_every",
+    "video_every",
+    "distributed",
+)
 
 
 def eval_result(config: RunConfig, lanes, returns, lengths) -> dict:
@@ -27,3 +44,22 @@ def eval_result(config: RunConfig, lanes, returns, lengths) -> dict:
             for lane, r, n_steps in zip(lanes, returns, lengths, strict=True)
         ],
     }
+
+
+def expected_return_line(config: RunConfig, env_steps: int) -> str | None:
+    """What a healthy run of this preset scores at `env_steps` (measured, from the
+    algorithm's EXPECTED_RETURNS), when the run trained with exactly the preset's
+    settings; else None. Lets a newcomer tell a healthy run from a broken one."""
+    expected = ALGOS[config.algo].expected_returns.get((config.preset, env_steps))
+    if expected is None:
+        return None
+    keep = {name: getattr(config, name) for name in _NOT_LEARNING}
+    preset = dataclasses.replace(
+        from_preset(config.preset, algo=config.algo, env=config.env), **keep
+    )
+    if preset != config:
+        return None
+    return (
+        f"expected: a healthy run of --preset {config.preset} scores {expected} at "
+        f"{env_steps:,} env steps (far below that, something is wrong)"
+    )

@@ -474,7 +474,7 @@ def finish(session: Session) -> int:
     """After the last chunk: the final video and greedy evaluation, eval.json, summaries."""
     from jaxrl_hb import rundir
     from jaxrl_hb.aggregate import aggregate_run
-    from jaxrl_hb.evaluation import eval_result
+    from jaxrl_hb.evaluation import eval_result, expected_return_line
 
     config, out, lanes, host = (
         session.plan.config,
@@ -513,6 +513,9 @@ def finish(session: Session) -> int:
         + (f" x {len(lanes)} lanes" if len(lanes) > 1 else "")
         + f" -> {out}"
     )
+    expected = expected_return_line(config, final_step)
+    if expected is not None:
+        session.progress.say(expected)
     return 0
 
 

@@ -58,6 +58,9 @@ class Algorithm(NamedTuple):
     replay_nbytes: Callable  # (config) -> bytes of one lane's replay
     env_nbytes: Callable  # (config, num_lanes) -> bytes of every lane's env state
     memory_settings: Callable  # (config) -> {"replay" | "agent" | "env": the flags behind it}
+    # (preset, env steps) -> what a healthy run of that preset scores there, measured
+    # (BENCHMARKS.md): printed at the end of a run with exactly those settings.
+    expected_returns: dict = {}
 
 
 def algorithm_from(name: str, env: str, config, recipe) -> Algorithm:
@@ -77,4 +80,5 @@ def algorithm_from(name: str, env: str, config, recipe) -> Algorithm:
         replay_nbytes=recipe.replay_nbytes,
         env_nbytes=recipe.env_nbytes,
         memory_settings=recipe.memory_settings,
+        expected_returns=getattr(config, "EXPECTED_RETURNS", {}),
     )

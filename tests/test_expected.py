@@ -1,0 +1,30 @@
+"""The end-of-run line that says what a healthy run of the preset scores (measured)."""
+
+import dataclasses
+
+from jaxrl_hb import algos, evaluation
+from jaxrl_hb.config import from_preset
+
+
+def test_expected_return_is_stated_only_for_the_presets_own_settings(monkeypatch):
+    entry = algos.ALGOS["ddpg"]
+    table = {("default", 152_000): "about 2,000 (3 seeds: 1,500-2,500)"}
+    monkeypatch.setitem(algos.ALGOS, "ddpg", entry._replace(expected_returns=table))
+    config = from_preset("default", algo="ddpg", seed=4, out="/tmp/x", total_steps=150_000)
+    line = evaluation.expected_return_line(config, 152_000)
+    assert line == (
+        "expected: a healthy run of --preset default scores about 2,000 (3 seeds: "
+        "1,500-2,500) at 152,000 env steps (far below that, something is wrong)"
+    )
+    assert evaluation.expected_return_line(config, 100_000) is None  # not measured there
+    tuned = dataclasses.replace(config, gamma=0.9)
+    assert evaluation.expected_return_line(tuned, 152_000) is None  # not the preset's run
+    paper = from_preset("paper", algo="ddpg")
+    assert evaluation.expected_return_line(paper, 152_000) is None
+
+
+def test_every_stated_expectation_names_a_real_preset():
+    for name, entry in algos.ALGOS.items():
+        for preset, steps in entry.expected_returns:
+            assert preset in entry.presets, (name, preset)
+            assert steps % from_preset(preset, algo=name).env_steps_per_chunk == 0

@@ -35,14 +35,17 @@ class NatureQNetwork(nn.Module):
 
 
 class DuelingHead(nn.Module):
-    """Q = V + A - mean_a A from two 512-unit streams: features [..., F] -> [..., A].
+    """Q = V + A - mean_a A from two streams: features [..., F] -> [..., A].
 
     The value stream learns from every action's target, which speeds up learning where
-    most actions are worth about the same (most of Breakout's frames).
+    most actions are worth about the same (most of Breakout's frames). 256 units per
+    stream (Data-Efficient Rainbow's width) keep the plain head's 512 in total: a whole
+    update then costs what the plain one does, where two 512-unit streams cost 1.4x
+    (BENCHMARKS.md).
     """
 
     num_actions: int
-    hidden: int = 512
+    hidden: int = 256
 
     def setup(self):
         self.value = nn.Dense(self.hidden)

@@ -1,8 +1,8 @@
 """Functional replay buffers over device arrays.
 
-`make_uniform_buffer(max_capacity, batch_size, add_batch_size, example)` returns a
+`make_uniform_buffer(memory_size, batch_size, add_batch_size, example)` returns a
 `ReplayBuffer(init, add, sample)` of pure functions over a `BufferState`. The ring's
-live capacity is a leaf of the state (<= the allocated `max_capacity`), so lanes of a
+live capacity is a leaf of the state (<= the allocated `memory_size`), so lanes of a
 vmapped sweep can each wrap at their own memory size.
 """
 
@@ -19,10 +19,12 @@ from jaxrl_hb.types import PyTree, Transition
 
 @struct.dataclass
 class BufferState:
-    data: PyTree  # every leaf [max_capacity, ...]
+    data: PyTree  # every leaf [memory_size, ...]
     position: chex.Array  # int32 scalar: next slot to write
     size: chex.Array  # int32 scalar: number of filled slots (<= capacity)
-    capacity: chex.Array  # int32 scalar: slots in use, <= max_capacity
+    # int32 scalar: this lane's live ring size (its memory_size hparam), <= the allocated
+    # memory_size; named `capacity` in checkpoints, so it keeps that name.
+    capacity: chex.Array
 
 
 class ReplayBuffer(NamedTuple):
@@ -37,28 +39,28 @@ def _check_positive(name: str, value: int) -> None:
 
 
 def make_uniform_buffer(
-    max_capacity: int, batch_size: int, add_batch_size: int, example: PyTree
+    memory_size: int, batch_size: int, add_batch_size: int, example: PyTree
 ) -> ReplayBuffer:
     """A circular buffer sampled uniformly (with replacement) over filled slots.
 
     example: one item (no leading axis) giving each leaf's shape and dtype.
     add_batch_size: items written per `add` call (e.g. the number of envs).
     """
-    _check_positive("max_capacity", max_capacity)
+    _check_positive("memory_size", memory_size)
     _check_positive("batch_size", batch_size)
     _check_positive("add_batch_size", add_batch_size)
-    if batch_size > max_capacity:
-        raise ValueError(f"batch_size={batch_size} is larger than the replay memory {max_capacity}")
-    if add_batch_size > max_capacity:
+    if batch_size > memory_size:
+        raise ValueError(f"batch_size={batch_size} is larger than the replay memory {memory_size}")
+    if add_batch_size > memory_size:
         raise ValueError(
-            f"add_batch_size={add_batch_size} is larger than the replay memory {max_capacity}"
+            f"add_batch_size={add_batch_size} is larger than the replay memory {memory_size}"
         )
 
     def init(capacity=None) -> BufferState:
         data = jax.tree.map(
-            lambda x: jnp.zeros((max_capacity,) + jnp.shape(x), jnp.asarray(x).dtype), example
+            lambda x: jnp.zeros((memory_size,) + jnp.shape(x), jnp.asarray(x).dtype), example
         )
-        cap = max_capacity if capacity is None else capacity
+        cap = memory_size if capacity is None else capacity
         return BufferState(
             data=data,
             position=jnp.zeros((), jnp.int32),
@@ -84,10 +86,10 @@ def make_uniform_buffer(
     return ReplayBuffer(init=init, add=add, sample=sample)
 
 
-def buffer_nbytes(max_capacity: int, example: PyTree) -> int:
+def buffer_nbytes(memory_size: int, example: PyTree) -> int:
     """Bytes the buffer's arrays will take, computed before anything is allocated."""
     leaves = jax.tree.leaves(example)
-    return sum(max_capacity * int(jnp.size(x)) * jnp.asarray(x).dtype.itemsize for x in leaves)
+    return sum(memory_size * int(jnp.size(x)) * jnp.asarray(x).dtype.itemsize for x in leaves)
 
 
 def example_transition(obs_dim: int, action_dim: int) -> Transition:

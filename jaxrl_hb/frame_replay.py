@@ -71,9 +71,9 @@ def frame_item_example(num_envs: int) -> FrameItem:
     )
 
 
-def frame_buffer_nbytes(max_capacity: int, num_envs: int) -> int:
-    """Bytes allocated for `max_capacity` transitions written `num_envs` at a time."""
-    slots = max_capacity // num_envs
+def frame_buffer_nbytes(memory_size: int, num_envs: int) -> int:
+    """Bytes allocated for `memory_size` transitions written `num_envs` at a time."""
+    slots = memory_size // num_envs
     return sum(
         slots * x.size * x.dtype.itemsize for x in jax.tree.leaves(frame_item_example(num_envs))
     )
@@ -95,25 +95,25 @@ def _keep_mask(firsts: chex.Array) -> chex.Array:
 
 
 def make_frame_buffer(
-    max_capacity: int, batch_size: int, num_envs: int, n_step: int = 1
+    memory_size: int, batch_size: int, num_envs: int, n_step: int = 1
 ) -> "FrameReplay":
-    """A frame ring of `max_capacity // num_envs` time slots x `num_envs` envs.
+    """A frame ring of `memory_size // num_envs` time slots x `num_envs` envs.
 
     add(state, FrameItem) writes one time slot; sample(state, key, gamma=None) ->
     Transition with obs/next_obs uint8 [batch, 4, 84, 84], action int32 [batch], reward
     float32, terminated bool (and, for n_step > 1, discount float32: gamma is then
     required). The buffer needs more than `reserved_slots(n_step)` filled slots to sample.
     """
-    max_slots = max_capacity // num_envs
+    max_slots = memory_size // num_envs
     if n_step < 1:
         raise ValueError(f"n_step={n_step} must be a positive integer")
     if max_slots <= 2 * window(n_step):
         raise ValueError(
-            f"memory_size={max_capacity} holds only {max_slots} steps of {num_envs} envs; "
+            f"memory_size={memory_size} holds only {max_slots} steps of {num_envs} envs; "
             f"need more than {2 * window(n_step)}"
         )
-    if batch_size > max_capacity:
-        raise ValueError(f"batch_size={batch_size} is larger than the replay memory {max_capacity}")
+    if batch_size > memory_size:
+        raise ValueError(f"batch_size={batch_size} is larger than the replay memory {memory_size}")
     example = frame_item_example(num_envs)
 
     def init(capacity=None) -> BufferState:

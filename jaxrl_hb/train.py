@@ -67,11 +67,11 @@ def make_train(
     buffer: ReplayBuffer,
     steps_per_chunk: int,
     updates_per_step: int,
-    capacity_of: Callable[[PyTree], chex.Array | None] = lambda hparams: None,
+    memory_size_of: Callable[[PyTree], chex.Array | None] = lambda hparams: None,
 ) -> Trainer:
     """Compose env, agent and buffer into `init` and `run_chunk` (pure; jit/vmap-safe).
 
-    capacity_of(hparams) gives the live replay capacity (None: the allocated maximum).
+    memory_size_of(hparams) gives the live replay capacity (None: the allocated maximum).
     """
 
     def init(key: chex.PRNGKey, hparams: PyTree) -> TrainState:
@@ -79,7 +79,7 @@ def make_train(
         return TrainState(
             agent=agent.init(agent_key, hparams),
             env=env.reset(env_key),
-            buffer=buffer.init(capacity_of(hparams)),
+            buffer=buffer.init(memory_size_of(hparams)),
             key=key,
             env_steps=jnp.zeros((), jnp.int32),
         )

@@ -83,7 +83,7 @@ def make_host_train(
     updates_per_period: int,
     periods_per_chunk: int,
     unroll: int,
-    capacity_of: Callable[[PyTree], chex.Array],
+    memory_size_of: Callable[[PyTree], chex.Array],
     unroll_lanes: bool = False,
 ) -> HostTrainer:
     """host_step(actions int32 [lanes * envs]) -> HostStep of [lanes * envs] arrays.
@@ -95,7 +95,7 @@ def make_host_train(
     def init(keys: chex.PRNGKey, hparams: PyTree, obs: chex.Array) -> HostTrainState:
         def one_lane(key, hp):
             key, agent_key = jax.random.split(key)
-            return key, agent.init(agent_key, hp), buffer.init(capacity_of(hp))
+            return key, agent.init(agent_key, hp), buffer.init(memory_size_of(hp))
 
         keys, agent_state, buffer_state = jax.vmap(one_lane)(keys, hparams)
         return HostTrainState(

@@ -90,7 +90,7 @@ def probe_trainer(
         buffer,
         steps_per_chunk,
         updates_per_step,
-        capacity_of=lambda hparams: hparams.memory_size,
+        memory_size_of=lambda hparams: hparams.memory_size,
     )
     return env, agent, trainer
 

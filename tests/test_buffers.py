@@ -31,7 +31,7 @@ class ReferenceRing:
 
 
 def test_wraparound_matches_reference_ring():
-    buf = make_uniform_buffer(max_capacity=10, batch_size=4, add_batch_size=3, example=_example())
+    buf = make_uniform_buffer(memory_size=10, batch_size=4, add_batch_size=3, example=_example())
     state, ref = buf.init(), ReferenceRing(10)
     add = jax.jit(buf.add)
     for step in range(9):  # 27 items through 10 slots: wraps twice, not aligned to 3
@@ -49,7 +49,7 @@ def test_wraparound_matches_reference_ring():
 
 def test_samples_only_filled_slots():
     buf = make_uniform_buffer(
-        max_capacity=1000, batch_size=512, add_batch_size=4, example=_example()
+        memory_size=1000, batch_size=512, add_batch_size=4, example=_example()
     )
     state = buf.add(buf.add(buf.init(), _items(1, 4)), _items(5, 4))  # ids 1..8 filled
     batch = jax.jit(buf.sample)(state, jax.random.key(0))
@@ -60,7 +60,7 @@ def test_samples_only_filled_slots():
 
 
 def test_live_capacity_below_allocation_wraps_there():
-    buf = make_uniform_buffer(max_capacity=16, batch_size=2, add_batch_size=2, example=_example())
+    buf = make_uniform_buffer(memory_size=16, batch_size=2, add_batch_size=2, example=_example())
     state = buf.init(capacity=5)
     for step in range(6):
         state = buf.add(state, _items(2 * step, 2))
@@ -70,7 +70,7 @@ def test_live_capacity_below_allocation_wraps_there():
 
 
 def test_vmapped_lanes_with_different_capacities_match_single_lanes():
-    buf = make_uniform_buffer(max_capacity=12, batch_size=3, add_batch_size=2, example=_example())
+    buf = make_uniform_buffer(memory_size=12, batch_size=3, add_batch_size=2, example=_example())
     caps = jnp.array([4, 12])
     states = jax.vmap(buf.init)(caps)
     for step in range(5):
@@ -88,10 +88,10 @@ def test_vmapped_lanes_with_different_capacities_match_single_lanes():
 @pytest.mark.parametrize(
     "kwargs, message",
     [
-        (dict(max_capacity=0, batch_size=1, add_batch_size=1), "max_capacity=0"),
-        (dict(max_capacity=8, batch_size=16, add_batch_size=1), "batch_size=16 is larger"),
-        (dict(max_capacity=8, batch_size=4, add_batch_size=9), "add_batch_size=9 is larger"),
-        (dict(max_capacity=8, batch_size=-1, add_batch_size=1), "batch_size=-1"),
+        (dict(memory_size=0, batch_size=1, add_batch_size=1), "memory_size=0"),
+        (dict(memory_size=8, batch_size=16, add_batch_size=1), "batch_size=16 is larger"),
+        (dict(memory_size=8, batch_size=4, add_batch_size=9), "add_batch_size=9 is larger"),
+        (dict(memory_size=8, batch_size=-1, add_batch_size=1), "batch_size=-1"),
     ],
 )
 def test_bad_sizes_are_refused_before_allocation(kwargs, message):

@@ -153,7 +153,7 @@ def build(config) -> Components:
         buffer,
         config.steps_per_chunk,
         config.updates_per_step,
-        capacity_of=lambda hparams: hparams.memory_size,  # per-lane ring size
+        memory_size_of=lambda hparams: hparams.memory_size,  # per-lane ring size
     )
     return Components(
         env=env,

@@ -110,7 +110,7 @@ def build_runtime(config, lanes: list, host_factory=None) -> Runtime:
         updates_per_period=config.updates_per_period,
         periods_per_chunk=config.periods_per_chunk,
         unroll=chunk_unroll(config),
-        capacity_of=lambda hparams: hparams.memory_size,
+        memory_size_of=lambda hparams: hparams.memory_size,
         unroll_lanes=lanes_unrolled(config),
     )
     lane_seeds = np.array([lane.seed for lane in lanes])

@@ -49,9 +49,29 @@ class DDPGSettings:
         return int(round(self.update_ratio * self.num_envs))
 
 
+# CrossQ-style (Bhatt et al. 2024) on the TD3 actor: batch renorm instead of target
+# networks, Adam 1e-3 with beta1 0.5, actor every 3rd update, learning from 5k steps;
+# 12 envs so a vector step's 12 updates tile into blocks of 3.
+_CROSSQ = dict(
+    batch_renorm=True,
+    critic_layer_norm=False,
+    actor_lr=1e-3,
+    critic_lr=1e-3,
+    adam_beta1=0.5,
+    policy_delay=3,
+    learning_starts=5_000,
+    num_envs=12,
+)
 PRESETS = {
-    # Tuned to learn Hopper well (README explains each choice).
-    "default": {},
+    # What learns Hopper the most per CPU-second of those measured (BENCHMARKS.md,
+    # "Hopper presets"): CrossQ-style with 2x128 actor and critic, 2.8x cheaper per
+    # update than 2x256 and, on 3 seeds, past TD3's published 300k mean.
+    "default": dict(_CROSSQ, actor_hidden=(128, 128), critic_hidden=(128, 128)),
+    # TD3 (Fujimoto et al. 2018) with a LayerNorm critic: the settings' own defaults.
+    "td3": {},
+    # CrossQ-style at 2x256: faster per env step (3028 at 96k against 1605 at 90k), at
+    # 2.8x the cost per update.
+    "crossq": dict(_CROSSQ),
     # The paper's Table II: lr 1e-3, gamma 0.99, tau 0.001, memory 200k, batch 32; one
     # hidden layer per network, the critic's larger (our reading of its Fig. 10).
     "paper": dict(
@@ -68,19 +88,13 @@ PRESETS = {
         target_noise=0.0,
         policy_delay=1,
     ),
-    # CrossQ-style (Bhatt et al. 2024) on the TD3 actor: batch renorm instead of target
-    # networks, Adam 1e-3 with beta1 0.5, actor every 3rd update, learning from 5k
-    # steps; 12 envs so a vector step's 12 updates tile into blocks of 3.
-    "crossq": dict(
-        batch_renorm=True,
-        critic_layer_norm=False,
-        actor_lr=1e-3,
-        critic_lr=1e-3,
-        adam_beta1=0.5,
-        policy_delay=3,
-        learning_starts=5_000,
-        num_envs=12,
-    ),
+}
+
+# Measured (BENCHMARKS.md, "Hopper presets"): printed at the end of a run of exactly
+# this preset and budget (evaluation.expected_return_line). The README's first command.
+EXPECTED_RETURNS = {
+    ("default", 150_000): "about 3,000 (3 seeds measured there: 2,784, 3,210, 3,210; a "
+    "single 10-episode evaluation can dip to ~1,200 and recover)",
 }
 
 # The names the registry reads (algos.base.algorithm_from).

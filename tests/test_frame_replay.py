@@ -9,9 +9,10 @@ from jaxrl_hb.envs.atari import BreakoutHost, CountingHost, host_seeds
 from jaxrl_hb.frame_replay import FrameItem, SlotIndex, frame_buffer_nbytes, make_frame_buffer
 
 
-def _fill(host, buffer, capacity, steps, seed=0):
-    """Step `host` with random actions, writing the replay; return its state and a reference
-    list of (obs stack [envs, 4, 84, 84], action, clipped reward, terminated, first) per step.
+def _fill(host, buffer, capacity, steps=0, seed=0, actions=None):
+    """Step `host` `steps` times with random actions (or with `actions` [steps, envs]),
+    writing the replay; return its state and a reference list of (obs stack [envs, 4, 84,
+    84], action, clipped reward, terminated, first) per step.
     """
     rng = np.random.default_rng(seed)
     obs = host.reset(host_seeds([seed], host.num_envs))
@@ -19,8 +20,11 @@ def _fill(host, buffer, capacity, steps, seed=0):
     state = buffer.init(capacity)
     add = jax.jit(buffer.add)
     reference = []
-    for _ in range(steps):
-        action = rng.integers(0, host.num_actions, host.num_envs)
+    for t in range(steps if actions is None else len(actions)):
+        if actions is None:
+            action = rng.integers(0, host.num_actions, host.num_envs)
+        else:
+            action = actions[t]
         out = host.step(action)
         reward = np.clip(out.reward, -1, 1)
         item = FrameItem(obs[:, -1], action, reward, out.terminated, first)
@@ -134,20 +138,6 @@ def test_laned_sampler_and_writer_equal_the_per_lane_ones():
             np.testing.assert_array_equal(a[lane], b)
 
 
-def _fill_actions(host, buffer, capacity, actions):
-    """`_fill` with the given actions [steps, envs] (rewards are the actions: CountingHost)."""
-    obs = host.reset(host_seeds([0], host.num_envs))
-    first = np.ones(host.num_envs, bool)
-    state, add, reference = buffer.init(capacity), jax.jit(buffer.add), []
-    for action in actions:
-        out = host.step(action)
-        item = FrameItem(obs[:, -1], action, np.clip(out.reward, -1, 1), out.terminated, first)
-        state = add(state, jax.tree.map(jnp.asarray, item))
-        reference.append((obs, action, np.clip(out.reward, -1, 1), out.terminated, first))
-        obs, first = out.obs, out.first
-    return state, reference
-
-
 def _all_slots(buffer, state, num_envs, gamma):
     count = int(buffer.num_sampleable(state))
     ages = np.repeat(np.arange(count), num_envs)
@@ -180,7 +170,7 @@ def test_n_step_returns_by_hand_across_a_life_loss_a_game_end_and_the_wrap():
     # slots has wrapped (it holds steps 7-26); the hand values are the third game's.
     pattern = [1, 0, 1, 1, 0, 1, 1, 0]  # the 8th goes to the auto-reset
     actions = np.array([[pattern[g % 8]] for g in range(27)])
-    state, reference = _fill_actions(host, buffer, None, actions)
+    state, reference = _fill(host, buffer, None, actions=actions)
     ages, _, valid, got = _all_slots(buffer, state, 1, 0.5)
     by_step = {27 - 1 - 3 - int(a): row for row, a in enumerate(ages)}  # env step -> row
     frame = lambda x: int(np.asarray(x)[-1, 0, 0])  # noqa: E731  (seed 0: step t of game)
@@ -213,7 +203,7 @@ def test_n_step_transitions_match_a_step_by_step_walk(truncate_after):
     host = CountingHost(num_envs=2, game_length=9, life_every=4, truncate_after=truncate_after)
     buffer = make_frame_buffer(2 * 30, batch_size=8, num_envs=2, n_step=n)
     actions = np.random.default_rng(0).integers(0, 4, (97, 2))
-    state, reference = _fill_actions(host, buffer, None, actions)
+    state, reference = _fill(host, buffer, None, actions=actions)
     ages, envs, valid, got = _all_slots(buffer, state, 2, gamma)
     bootstrapped_cut = 0
     for row, (age, e) in enumerate(zip(ages, envs)):
@@ -233,7 +223,7 @@ def test_n_step_transitions_match_a_step_by_step_walk(truncate_after):
 
 def test_n_step_sampling_needs_gamma_and_a_positive_n():
     buffer = make_frame_buffer(2 * 30, batch_size=8, num_envs=2, n_step=3)
-    state, _ = _fill_actions(CountingHost(num_envs=2), buffer, None, np.ones((40, 2), int))
+    state, _ = _fill(CountingHost(num_envs=2), buffer, None, actions=np.ones((40, 2), int))
     with pytest.raises(ValueError, match="samples with gamma"):
         buffer.sample(state, jax.random.key(0))
     assert buffer.sample(state, jax.random.key(0), 0.99).discount.shape == (8,)
@@ -245,7 +235,7 @@ def test_laned_n_step_sampler_uses_each_lanes_gamma():
     buffer = make_frame_buffer(2 * 30, batch_size=24, num_envs=2, n_step=3)
     actions = np.random.default_rng(2).integers(0, 4, (50, 2))
     states = [
-        _fill_actions(CountingHost(2, game_length=g, life_every=5), buffer, None, actions)[0]
+        _fill(CountingHost(2, game_length=g, life_every=5), buffer, None, actions=actions)[0]
         for g in (9, 12)
     ]
     laned = jax.tree.map(lambda *x: jnp.stack(x), *states)

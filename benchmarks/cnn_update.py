@@ -2,7 +2,7 @@
 
 Isolates what `benchmarks/lane_batching.py` measures in the whole training loop: the
 real `agent.update` (double DQN, Huber loss, Adam) on random uint8 stacks, for each lane
-count jitted two ways, `train_host.lane_map` with `unrolled=False` (one vmap: XLA makes
+count jitted two ways, `loop.lane_map` with `unrolled=False` (one vmap: XLA makes
 the batched kernels a grouped convolution) and `unrolled=True`. Repeats interleaved,
 medians reported, per lane update and for all lanes.
 
@@ -29,7 +29,7 @@ from jaxrl_hb.config import (  # noqa: E402
     stack_lanes,  # noqa: E402
     validate,
 )
-from jaxrl_hb.train_host import lane_map  # noqa: E402
+from jaxrl_hb.loop import lane_map  # noqa: E402
 from jaxrl_hb.types import Transition  # noqa: E402
 
 BATCH = 32

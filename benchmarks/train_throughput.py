@@ -98,14 +98,16 @@ def ours(config, seed: int = 0):
     """Our training loop, compiled and past learning_starts; returns run_one_chunk()."""
     parts = build(config)
     run_chunk = jax.jit(parts.trainer.run_chunk, donate_argnums=0)
-    holder = {"s": jax.jit(parts.trainer.init)(jax.random.key(seed), parts.hparams)}
+    # One lane: the loop's every leaf carries a leading [1] axis.
+    hparams = jax.tree.map(lambda x: x[None], parts.hparams)
+    holder = {"s": jax.jit(parts.trainer.init)(jax.random.key(seed)[None], hparams)}
 
     def run():
-        holder["s"], metrics = run_chunk(holder["s"], parts.hparams)
+        holder["s"], metrics = run_chunk(holder["s"], hparams)
         jax.block_until_ready(metrics)
 
     # compile, and pass learning_starts so every timed chunk does its full updates
-    while int(holder["s"].env_steps) < config.learning_starts + 1:
+    while int(holder["s"].env_steps[0]) < config.learning_starts + 1:
         run()
     return run
 

@@ -1,7 +1,7 @@
 """One warm-up chunk of the DDPG loop (no env step reaches learning_starts), two ways:
-  cond:   the learning chunk, where `lax.cond(env_steps >= learning_starts, ...)` decides per
-          step; under the lane vmap the cond is a select, so every update is computed and
-          thrown away (what every warm-up chunk cost before the static flag),
+  cond:   the learning chunk, where a lane before its learning_starts computes every update
+          and keeps its old agent (a select): what every warm-up chunk cost before the
+          static flag,
   static: the warm-up chunk compiled with `learn=False`: no updates in the program.
 Both start from the same state and must give the same state (checked). Medians of
 interleaved repeats, with the ratio.
@@ -33,14 +33,12 @@ def main():
     args = parser.parse_args()
     config = validate(from_preset(args.preset, seeds=args.lanes, learning_starts=10**9))
     lane_configs = lanes(config)
-    parts = build(lane_configs[0])
+    parts = build(lane_configs[0], len(lane_configs))
     hparams = stack_lanes(lane_configs)
     train_keys, _ = lane_keys(lane_configs)
-    state = jax.jit(jax.vmap(parts.trainer.init))(train_keys, hparams)
+    state = jax.jit(parts.trainer.init)(train_keys, hparams)
     chunk = {
-        way: jax.jit(
-            jax.vmap(lambda s, hp, learn=(way == "cond"): parts.trainer.run_chunk(s, hp, learn))
-        )
+        way: jax.jit(lambda s, hp, learn=(way == "cond"): parts.trainer.run_chunk(s, hp, learn))
         for way in ("cond", "static")
     }
     outs = {way: jax.block_until_ready(fn(state, hparams)) for way, fn in chunk.items()}

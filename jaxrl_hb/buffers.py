@@ -33,6 +33,20 @@ class ReplayBuffer(NamedTuple):
     sample: Callable[[BufferState, chex.PRNGKey], PyTree]  # -> leaves [batch_size, ...]
 
 
+class LaneReplay(NamedTuple):
+    """A replay as the loop uses it: one BufferState per lane.
+
+    init(memory_size) -> one lane's state; add_lanes(states, items [lanes, envs, ...]);
+    sample(state, key, hparams) -> one lane's batch; sample_lanes(states, keys [lanes],
+    hparams [lanes]) -> batches [lanes, batch, ...].
+    """
+
+    init: Callable
+    add_lanes: Callable
+    sample: Callable
+    sample_lanes: Callable
+
+
 def _check_positive(name: str, value: int) -> None:
     if not isinstance(value, int) or value < 1:
         raise ValueError(f"{name}={value!r} must be a positive integer")
@@ -100,4 +114,15 @@ def example_transition(obs_dim: int, action_dim: int) -> Transition:
         reward=jnp.zeros((), jnp.float32),
         next_obs=jnp.zeros((obs_dim,), jnp.float32),
         terminated=jnp.zeros((), bool),
+    )
+
+
+def laned_uniform(buffer: ReplayBuffer) -> LaneReplay:
+    """A uniform `ReplayBuffer` per lane (its items: [envs, ...] per lane and step)."""
+    sample = lambda state, key, hparams: buffer.sample(state, key)  # noqa: E731
+    return LaneReplay(
+        init=buffer.init,
+        add_lanes=jax.vmap(buffer.add),
+        sample=sample,
+        sample_lanes=jax.vmap(sample),
     )

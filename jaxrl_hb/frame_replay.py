@@ -31,7 +31,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from jaxrl_hb.buffers import BufferState
+from jaxrl_hb.buffers import BufferState, LaneReplay
 from jaxrl_hb.envs.atari import FRAME_SHAPE, STACK
 from jaxrl_hb.types import Transition
 
@@ -287,3 +287,14 @@ class FrameReplay(NamedTuple):
     transition_at: object
     sample_index: object
     n_step: int = 1
+
+
+def laned_frames(buffer: FrameReplay) -> LaneReplay:
+    """The frame replay as the training loop uses it: every lane sampled in one gather;
+    an n-step replay reads each lane's `gamma` to sum the rewards."""
+    return LaneReplay(
+        init=buffer.init,
+        add_lanes=buffer.add_lanes,
+        sample=lambda state, key, hparams: buffer.sample(state, key, hparams.gamma),
+        sample_lanes=lambda states, keys, hparams: buffer.sample_lanes(states, keys, hparams.gamma),
+    )

@@ -1,11 +1,12 @@
 """Small builders shared by tests: a DDPG loop on the probe env that compiles in seconds."""
 
+import jax
 import jax.numpy as jnp
 
 from jaxrl_hb.algos.ddpg.agent import DDPGHParams, make_ddpg
 from jaxrl_hb.buffers import example_transition, make_uniform_buffer
 from jaxrl_hb.envs.probe import ConstantRewardProbe
-from jaxrl_hb.train import make_train
+from jaxrl_hb.loop import Loop, make_jax_env_loop
 
 INT_FIELDS = ("learning_starts", "memory_size")
 
@@ -68,9 +69,14 @@ def probe_trainer(
     batch=32,
     num_critics=1,
     policy_delay=1,
+    num_lanes=None,
     **agent_options,
 ):
-    """agent_options: more `make_ddpg` settings (e.g. batch_renorm=True)."""
+    """agent_options: more `make_ddpg` settings (e.g. batch_renorm=True).
+
+    num_lanes=None: the loop of one lane without its lane axis (`single_lane`); an int:
+    the laned loop itself.
+    """
     env = ConstantRewardProbe(num_envs=num_envs, penalty=penalty)
     agent = make_ddpg(
         env.obs_dim,
@@ -84,15 +90,31 @@ def probe_trainer(
     buffer = make_uniform_buffer(
         memory, batch, num_envs, example_transition(env.obs_dim, env.action_dim)
     )
-    trainer = make_train(
+    trainer = make_jax_env_loop(
         env,
         agent,
         buffer,
         steps_per_chunk,
         updates_per_step,
+        num_lanes or 1,
         memory_size_of=lambda hparams: hparams.memory_size,
     )
-    return env, agent, trainer
+    return env, agent, (trainer if num_lanes else single_lane(trainer))
+
+
+def single_lane(loop: Loop) -> Loop:
+    """A one-lane loop seen without its lane axis: init(key, hparams) and
+    run_chunk(state, hparams, learn=True) take and give unlaned trees."""
+    add = lambda tree: jax.tree.map(lambda x: x[None], tree)  # noqa: E731
+    drop = lambda tree: jax.tree.map(lambda x: x[0], tree)  # noqa: E731
+
+    def init(key, hparams):
+        return drop(loop.init(add(key), add(hparams)))
+
+    def run_chunk(state, hparams, learn=True):
+        return drop(loop.run_chunk(add(state), add(hparams), learn))
+
+    return Loop(init=init, run_chunk=run_chunk)
 
 
 def tensorboard_scalars(log_dir) -> dict:

@@ -11,7 +11,8 @@ from jaxrl_hb.algos.dqn.networks import MLPQNetwork, NatureQNetwork
 from jaxrl_hb.buffers import make_uniform_buffer
 from jaxrl_hb.envs.probe import ChainProbe
 from jaxrl_hb.networks import lecun_normal_1d
-from jaxrl_hb.train import make_train
+from helpers import single_lane
+from jaxrl_hb.loop import make_jax_env_loop
 from jaxrl_hb.types import Transition
 
 
@@ -72,7 +73,7 @@ def _chain_run(double: bool, chunks=60, seed=0):
         terminated=jnp.zeros((), bool),
     )
     buffer = make_uniform_buffer(4096, 64, env.num_envs, example)
-    trainer = make_train(env, agent, buffer, steps_per_chunk=25, updates_per_step=2)
+    trainer = single_lane(make_jax_env_loop(env, agent, buffer, 25, updates_per_step=2))
     hp = dqn_hparams()
     run_chunk = jax.jit(trainer.run_chunk)
     state = jax.jit(trainer.init)(jax.random.key(seed), hp)

@@ -1,4 +1,5 @@
-"""The chunked loop: compiles once, seeds matter, same seed is bit-identical, lanes vmap."""
+"""The chunked loop on a JAX env: compiles once, seeds matter, same seed is bit-identical,
+lanes are independent runs."""
 
 import chex
 import jax
@@ -60,11 +61,12 @@ def test_two_seeds_differ_and_one_seed_twice_is_bit_identical():
 def test_vmapped_lanes_equal_single_runs():
     """Hyperparameters are array leaves: a vmapped pair of lanes is two independent runs."""
     _, _, trainer = probe_trainer()
+    _, _, laned = probe_trainer(num_lanes=2)
     lane_hparams = [probe_hparams(gamma=0.9), probe_hparams(gamma=0.5, critic_lr=3e-3)]
     stacked = jax.tree.map(lambda *x: jnp.stack(x), *lane_hparams)
     keys = jnp.stack([jax.random.key(7), jax.random.key(8)])
-    state = jax.vmap(trainer.init)(keys, stacked)
-    run_lanes = jax.jit(jax.vmap(trainer.run_chunk))
+    state = laned.init(keys, stacked)
+    run_lanes = jax.jit(laned.run_chunk)
     for _ in range(2):
         state, metrics = run_lanes(state, stacked)
     for lane, (seed, hparams) in enumerate(zip([7, 8], lane_hparams)):

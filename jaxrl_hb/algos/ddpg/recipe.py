@@ -1,5 +1,5 @@
 """DDPG's recipe: MJX Hopper envs, the uniform device replay and the agent, wired to the
-jitted loop (`train.py`) as a laned `Runtime`, plus its `Policy` and memory estimate.
+jitted loop (`loop.py`) as a laned `Runtime`, plus its `Policy` and memory estimate.
 """
 
 from collections.abc import Callable
@@ -11,10 +11,16 @@ from jaxrl_hb.agent import Agent
 from jaxrl_hb.algos.base import Policy, Runtime
 from jaxrl_hb.algos.ddpg.agent import make_ddpg
 from jaxrl_hb.algos.ddpg.config import env_steps_per_chunk, to_hparams
-from jaxrl_hb.buffers import ReplayBuffer, buffer_nbytes, example_transition, make_uniform_buffer
+from jaxrl_hb.buffers import (
+    ReplayBuffer,
+    buffer_nbytes,
+    example_transition,
+    make_uniform_buffer,
+)
 from jaxrl_hb.envs.hopper import HopperMJX
+from jaxrl_hb.loop import Loop, make_jax_env_loop
+from jaxrl_hb.rollout import make_evaluate
 from jaxrl_hb.sharding import describe, lane_sharding
-from jaxrl_hb.train import Trainer, make_evaluate, make_train
 from jaxrl_hb.types import tree_nbytes
 
 OBS_DIM, ACTION_DIM = HopperMJX.obs_dim, HopperMJX.action_dim
@@ -25,7 +31,7 @@ class Components(NamedTuple):
     eval_env: HopperMJX
     agent: Agent
     buffer: ReplayBuffer
-    trainer: Trainer
+    trainer: Loop
     evaluate: callable
     hparams: object
 
@@ -104,12 +110,12 @@ def make_hopper_recorder(agent: Agent, config) -> Callable:
 
 def build_runtime(config, lanes: list) -> Runtime:
     """The laned runtime of DDPG on MJX Hopper (`config`: the static shared settings)."""
-    parts = build(config)
+    parts = build(config, len(lanes))
     # Every state leaf, hparam and key has a leading [lanes] axis: one sharding fits all.
     sharding = lane_sharding(len(lanes))
     chunk_fns = {
         learn: jax.jit(
-            jax.vmap(lambda s, hp, learn=learn: parts.trainer.run_chunk(s, hp, learn)),
+            lambda s, hp, learn=learn: parts.trainer.run_chunk(s, hp, learn),
             donate_argnums=0,
             in_shardings=sharding,
             out_shardings=sharding,
@@ -127,7 +133,7 @@ def build_runtime(config, lanes: list) -> Runtime:
         return chunk_fns[chunk_end >= first_update_step](state, hparams)
 
     return Runtime(
-        init=jax.jit(jax.vmap(parts.trainer.init), in_shardings=sharding, out_shardings=sharding),
+        init=jax.jit(parts.trainer.init, in_shardings=sharding, out_shardings=sharding),
         run_chunk=run_chunk,
         policy=hopper_policy(parts.agent, parts.evaluate, config, sharding),
         reattach=lambda state: state,
@@ -137,7 +143,8 @@ def build_runtime(config, lanes: list) -> Runtime:
     )
 
 
-def build(config) -> Components:
+def build(config, num_lanes: int = 1) -> Components:
+    """Everything a DDPG run is made of, for `num_lanes` lanes (the loop is laned)."""
     env = HopperMJX(num_envs=config.num_envs, physics=config.physics)
     eval_env = HopperMJX(num_envs=config.eval_episodes, physics=config.physics)
     agent = build_agent(config)
@@ -147,12 +154,13 @@ def build(config) -> Components:
         config.num_envs,
         example_transition(env.obs_dim, env.action_dim),
     )
-    trainer = make_train(
+    trainer = make_jax_env_loop(
         env,
         agent,
         buffer,
         config.steps_per_chunk,
         config.updates_per_step,
+        num_lanes,
         memory_size_of=lambda hparams: hparams.memory_size,  # per-lane ring size
     )
     return Components(

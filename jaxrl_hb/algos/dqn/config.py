@@ -148,7 +148,7 @@ def validate(config) -> None:
     slots = 2 * window(config.n_step)
     if config.memory_size // config.num_envs <= slots:
         reject(config, "memory_size", f"> {slots} steps of num-envs ({config.num_envs}) envs")
-    # A chunk samples from the replay as it was at the chunk's start (train_host.py), so
+    # A chunk samples from the replay as it was at the chunk's start (loop.py: write_deferred), so
     # learning may start only once a chunk's worth plus one transition's window is in.
     first_batch = env_steps_per_chunk(config) + slots * config.num_envs
     if config.learning_starts < first_batch:

@@ -27,9 +27,10 @@ from jaxrl_hb.envs.atari import (
     BreakoutHost,
     host_seeds,
 )
-from jaxrl_hb.frame_replay import frame_buffer_nbytes, make_frame_buffer
+from jaxrl_hb.envs.sides import HostCarry, host_env_side
+from jaxrl_hb.frame_replay import FrameItem, frame_buffer_nbytes, laned_frames, make_frame_buffer
 from jaxrl_hb.host import make_host_step
-from jaxrl_hb.train_host import lane_map, make_host_train
+from jaxrl_hb.loop import LoopSpec, lane_map, make_loop
 
 # Evaluation games are seeded half a lane's seed range away from the training games.
 EVAL_SEED_OFFSET = SEEDS_PER_LANE // 2
@@ -57,6 +58,23 @@ def lanes_unrolled(config) -> bool:
     if config.lane_batching != "auto":
         return config.lane_batching == "unroll"
     return jax.default_backend() == "cpu"
+
+
+def clip_reward(reward: jax.Array) -> jax.Array:
+    """DQN's reward clipping to [-1, 1]: one scale of TD error across games."""
+    return jnp.clip(reward, -1.0, 1.0)
+
+
+def frame_item(games: HostCarry, actions: jax.Array, out) -> FrameItem:
+    """The frame replay's item for one vector step (leaves [lanes, envs, ...]): the newest
+    frame of the stack acted on, the action, the clipped reward, and where games start."""
+    return FrameItem(
+        frame=games.obs[:, :, -1],
+        action=actions,
+        reward=clip_reward(out.reward),
+        terminated=out.terminated,
+        first=games.first,
+    )
 
 
 def default_host_factory(config):
@@ -100,18 +118,24 @@ def build_runtime(config, lanes: list, host_factory=None) -> Runtime:
     policy = build_policy(config, lanes, host_factory)
     agent = policy.agent
     buffer = make_frame_buffer(config.memory_size, config.batch_size, envs, config.n_step)
-    trainer = make_host_train(
-        make_host_step(host),
-        agent,
-        buffer,
+    spec = LoopSpec(
         num_lanes=num_lanes,
-        envs_per_lane=envs,
         steps_per_period=config.steps_per_period,
         updates_per_period=config.updates_per_period,
         periods_per_chunk=config.periods_per_chunk,
         unroll=chunk_unroll(config),
+        unroll_updates=True,  # no loop around the convolutions (see chunk_unroll)
+        unroll_lanes=lanes_unrolled(config) or num_lanes == 1,
+        defer_writes=True,  # a per-step write copies the whole ring on CPU (loop.py)
+        key_layout="chained",
+    )
+    env_side = host_env_side(make_host_step(host), num_lanes, envs, frame_item)
+    trainer = make_loop(
+        env_side,
+        agent,
+        laned_frames(buffer),
+        spec,
         memory_size_of=lambda hparams: hparams.memory_size,
-        unroll_lanes=lanes_unrolled(config),
     )
     lane_seeds = np.array([lane.seed for lane in lanes])
     learning_starts = np.array([lane.learning_starts for lane in lanes])
@@ -129,7 +153,7 @@ def build_runtime(config, lanes: list, host_factory=None) -> Runtime:
     }
 
     def init(keys, hparams):
-        return jit_init(keys, hparams, reset_host())
+        return jit_init(keys, hparams, HostCarry(reset_host(), jnp.ones((num_lanes, envs), bool)))
 
     def run_chunk(state, hparams):
         # Collect-only chunks until some lane reaches learning_starts within this chunk.
@@ -141,7 +165,8 @@ def build_runtime(config, lanes: list, host_factory=None) -> Runtime:
         # ALE games in flight are not in the checkpoint: new games start (seeded by the step
         # so a resumed run does not replay its first games), and the replay marks them new.
         steps = int(np.asarray(state.env_steps)[0])
-        return state.replace(obs=reset_host(restart=steps), first=jnp.ones_like(state.first))
+        games = HostCarry(obs=reset_host(restart=steps), first=jnp.ones_like(state.env.first))
+        return state.replace(env=games)
 
     description = (
         f"{envs} ALE envs per lane ({num_lanes * envs} in one host call), 1 update per "
@@ -187,7 +212,10 @@ def make_eval_actions(agent, config):
         def one_lane(state, lane_obs, key):
             return agent.act(state, lane_obs, key, eval_hparams, 0)
 
-        return lane_map(one_lane, obs.shape[0], unrolled)(agent_state, obs, step_keys)
+        num_lanes = obs.shape[0]
+        return lane_map(one_lane, num_lanes, unrolled or num_lanes == 1)(
+            agent_state, obs, step_keys
+        )
 
     return actions
 

@@ -10,10 +10,11 @@ from jaxrl_hb.algos.dqn.agent import DQNHParams, epsilon_at, make_dqn
 from jaxrl_hb.algos.dqn.networks import MLPQNetwork, NatureQNetwork
 from jaxrl_hb.buffers import make_uniform_buffer
 from jaxrl_hb.envs.probe import ChainProbe
-from jaxrl_hb.networks import lecun_normal_1d
-from helpers import single_lane
 from jaxrl_hb.loop import make_jax_env_loop
+from jaxrl_hb.networks import lecun_normal_1d
 from jaxrl_hb.types import Transition
+
+from helpers import single_lane
 
 
 def dqn_hparams(**overrides) -> DQNHParams:

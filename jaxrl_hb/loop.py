@@ -210,8 +210,7 @@ def make_loop(
 
     memory_size_of(hparams) gives a lane's live replay capacity (None: the allocation).
     """
-    lanes = spec.num_lanes
-    on_lanes = lambda fn: lane_map(fn, lanes, spec.unroll_lanes)  # noqa: E731
+    period = make_period(env_side, agent, replay, spec)
 
     def init(keys: chex.PRNGKey, hparams: PyTree, carry: PyTree = None) -> LoopState:
         def one_lane(key, hp):
@@ -225,15 +224,41 @@ def make_loop(
         keys, agent_state, buffer_state, env_keys = jax.vmap(one_lane)(keys, hparams)
         if env_side.reset is not None:
             carry = env_side.reset(env_keys)
+        steps = jnp.zeros((spec.num_lanes,), jnp.int32)
         return LoopState(
-            agent=agent_state,
-            env=carry,
-            buffer=buffer_state,
-            key=keys,
-            env_steps=jnp.zeros((lanes,), jnp.int32),
+            agent=agent_state, env=carry, buffer=buffer_state, key=keys, env_steps=steps
         )
 
+    def run_chunk(state: LoopState, hparams: PyTree, learn: bool = True):
+        state, (items, ends, metrics, started) = jax.lax.scan(
+            lambda s, _: period(s, hparams, learn),
+            state,
+            None,
+            length=spec.periods_per_chunk,
+            unroll=spec.unroll,
+        )
+        if spec.defer_writes:  # [periods, steps, lanes, ...] -> [periods * steps, lanes, ...]
+            flat = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), items)
+            state = write_deferred(replay, state, flat)
+        chunk = reduce_chunk(state, ends, started, metrics, spec)
+        if agent.exploration is not None:
+            chunk.agent["epsilon"] = jax.vmap(agent.exploration)(hparams, state.env_steps)
+        return state, chunk
+
+    return Loop(init=init, run_chunk=run_chunk)
+
+
+def make_period(env_side: EnvSide, agent: Agent, replay: LaneReplay, spec: LoopSpec):
+    """period(state, hparams, do_learn: static) -> (state, (items, ends, metrics, started)):
+    the period's vector steps in every lane, then (if do_learn) its updates.
+
+    items: the replay items still to write (leaves [steps, lanes, envs, ...]; None when
+    written as they come); ends: EpisodeEnds [steps, lanes, envs]; metrics: each [lanes];
+    started: bool [lanes], the lanes past their learning_starts that learned.
+    """
+    lanes = spec.num_lanes
     update_rule = make_update_rule(agent, replay, spec)
+    act = lane_map(agent.act, lanes, spec.unroll_lanes)
 
     def period(state: LoopState, hparams, do_learn: bool):
         keys = jax.vmap(lambda k: period_keys(k, spec))(state.key)
@@ -242,9 +267,7 @@ def make_loop(
         items, ends = [], []
         for step in range(spec.steps_per_period):
             obs = env_side.obs(state.env)
-            actions = on_lanes(agent.act)(
-                state.agent, obs, act_keys[:, step], hparams, state.env_steps
-            )
+            actions = act(state.agent, obs, act_keys[:, step], hparams, state.env_steps)
             carry, item, end = env_side.step(state.env, actions)
             state = state.replace(env=carry, env_steps=state.env_steps + obs.shape[1])
             if spec.defer_writes:
@@ -265,23 +288,7 @@ def make_loop(
             started = jnp.zeros((lanes,), bool)
         return state, (items, ends, metrics, started)
 
-    def run_chunk(state: LoopState, hparams: PyTree, learn: bool = True):
-        state, (items, ends, metrics, started) = jax.lax.scan(
-            lambda s, _: period(s, hparams, learn),
-            state,
-            None,
-            length=spec.periods_per_chunk,
-            unroll=spec.unroll,
-        )
-        if spec.defer_writes:  # [periods, steps, lanes, ...] -> [periods * steps, lanes, ...]
-            flat = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), items)
-            state = write_deferred(replay, state, flat)
-        chunk = reduce_chunk(state, ends, started, metrics, spec)
-        if agent.exploration is not None:
-            chunk.agent["epsilon"] = jax.vmap(agent.exploration)(hparams, state.env_steps)
-        return state, chunk
-
-    return Loop(init=init, run_chunk=run_chunk)
+    return period
 
 
 def make_update_rule(agent: Agent, replay: LaneReplay, spec: LoopSpec) -> Callable:

@@ -77,3 +77,71 @@ def test_vmapped_lanes_equal_single_runs():
         np.testing.assert_allclose(
             metrics.agent["q_mean"][lane], history[-1].agent["q_mean"], rtol=1e-5
         )
+
+
+def _laned_probe_loop(**spec_overrides):
+    """The probe DDPG loop on 2 lanes with LoopSpec fields overridden."""
+    from jaxrl_hb.buffers import example_transition, laned_uniform, make_uniform_buffer
+    from jaxrl_hb.envs.sides import jax_env_side
+    from jaxrl_hb.loop import LoopSpec, make_loop
+
+    env, agent, _ = probe_trainer(num_lanes=2)
+    buffer = make_uniform_buffer(
+        2048, 32, env.num_envs, example_transition(env.obs_dim, env.action_dim)
+    )
+    spec = dict(num_lanes=2, steps_per_period=1, updates_per_period=4, periods_per_chunk=25)
+    spec.update(spec_overrides)
+    loop = make_loop(
+        jax_env_side(env), agent, laned_uniform(buffer), LoopSpec(**spec), lambda hp: hp.memory_size
+    )
+    hparams = jax.tree.map(lambda *x: jnp.stack(x), probe_hparams(), probe_hparams(gamma=0.5))
+    keys = jnp.stack([jax.random.key(3), jax.random.key(4)])
+    return loop, loop.init(keys, hparams), hparams
+
+
+def test_warmup_chunk_learns_nothing_and_reports_no_updates():
+    loop, state, hparams = _laned_probe_loop()
+    after, metrics = jax.jit(loop.run_chunk, static_argnums=2)(state, hparams, False)
+    assert _leaves_equal(after.agent, state.agent)  # no update ran
+    np.testing.assert_array_equal(metrics.updates, [0, 0])
+    assert np.isnan(np.asarray(metrics.agent["critic_loss"])).all()
+    np.testing.assert_array_equal(after.buffer.size, [100, 100])  # 25 steps x 4 envs written
+
+
+def test_deferred_writes_fill_the_replay_as_per_step_writes_do():
+    """Where the writes happen is a parameter: written at the chunk's end or per step, a
+    warm-up chunk leaves the same replay (same items, same order) and the same envs."""
+    loop, state, hparams = _laned_probe_loop()
+    deferred, _, _ = _laned_probe_loop(defer_writes=True)
+    now, _ = jax.jit(loop.run_chunk, static_argnums=2)(state, hparams, False)
+    later, _ = jax.jit(deferred.run_chunk, static_argnums=2)(state, hparams, False)
+    assert _leaves_equal(now.buffer, later.buffer)
+    assert _leaves_equal(now.env, later.env)
+
+
+def test_periods_of_several_steps_count_their_updates():
+    """Two vector steps per period, 3 updates each: the updates count per period."""
+    loop, state, hparams = _laned_probe_loop(steps_per_period=2, updates_per_period=3)
+    run = jax.jit(loop.run_chunk)
+    for _ in range(2):
+        state, metrics = run(state, hparams)
+    np.testing.assert_array_equal(metrics.env_steps, [2 * 25 * 2 * 4] * 2)
+    np.testing.assert_array_equal(metrics.updates, [25 * 3] * 2)  # all periods past 64 steps
+    assert np.isfinite(np.asarray(metrics.agent["critic_loss"])).all()
+
+
+def test_the_chained_key_layout_moves_on_only_when_updates_run():
+    from jaxrl_hb.loop import LoopSpec, period_keys
+
+    spec = LoopSpec(1, steps_per_period=2, updates_per_period=3, periods_per_chunk=1,
+                    key_layout="chained")  # fmt: skip
+    without, act, with_updates, updates = period_keys(jax.random.key(0), spec)
+    k1, a1 = jax.random.split(jax.random.key(0))
+    k2, a2 = jax.random.split(k1)
+    assert act.shape == (2,) and updates.shape == (3, 2)
+    assert _leaves_equal(jax.random.key_data(without), jax.random.key_data(k2))
+    assert _leaves_equal(jax.random.key_data(act), jax.random.key_data(jnp.stack([a1, a2])))
+    k3 = k2
+    for _ in range(3):
+        k3, _, _ = jax.random.split(k3, 3)
+    assert _leaves_equal(jax.random.key_data(with_updates), jax.random.key_data(k3))

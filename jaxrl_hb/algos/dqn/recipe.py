@@ -110,14 +110,8 @@ def build_policy(config, lanes: list, host_factory=None) -> Policy:
     return Policy(agent=agent, evaluate=evaluate, record=record)
 
 
-def build_runtime(config, lanes: list, host_factory=None) -> Runtime:
-    """host_factory(num_envs) -> host env (default: ALE Breakout); tests pass a fake."""
-    host_factory = host_factory or default_host_factory(config)
-    num_lanes, envs = len(lanes), config.num_envs
-    host = host_factory(num_lanes * envs)
-    policy = build_policy(config, lanes, host_factory)
-    agent = policy.agent
-    buffer = make_frame_buffer(config.memory_size, config.batch_size, envs, config.n_step)
+def make_breakout_loop(config, host, agent, buffer, num_lanes: int):
+    """The training loop of DQN lanes on host games, with the measured CPU choices."""
     spec = LoopSpec(
         num_lanes=num_lanes,
         steps_per_period=config.steps_per_period,
@@ -129,14 +123,20 @@ def build_runtime(config, lanes: list, host_factory=None) -> Runtime:
         defer_writes=True,  # a per-step write copies the whole ring on CPU (loop.py)
         key_layout="chained",
     )
-    env_side = host_env_side(make_host_step(host), num_lanes, envs, frame_item)
-    trainer = make_loop(
-        env_side,
-        agent,
-        laned_frames(buffer),
-        spec,
-        memory_size_of=lambda hparams: hparams.memory_size,
-    )
+    env_side = host_env_side(make_host_step(host), num_lanes, config.num_envs, frame_item)
+    memory_size_of = lambda hparams: hparams.memory_size  # noqa: E731
+    return make_loop(env_side, agent, laned_frames(buffer), spec, memory_size_of)
+
+
+def build_runtime(config, lanes: list, host_factory=None) -> Runtime:
+    """host_factory(num_envs) -> host env (default: ALE Breakout); tests pass a fake."""
+    host_factory = host_factory or default_host_factory(config)
+    num_lanes, envs = len(lanes), config.num_envs
+    host = host_factory(num_lanes * envs)
+    policy = build_policy(config, lanes, host_factory)
+    agent = policy.agent
+    buffer = make_frame_buffer(config.memory_size, config.batch_size, envs, config.n_step)
+    trainer = make_breakout_loop(config, host, agent, buffer, num_lanes)
     lane_seeds = np.array([lane.seed for lane in lanes])
     learning_starts = np.array([lane.learning_starts for lane in lanes])
     chunk_steps = env_steps_per_chunk(config)

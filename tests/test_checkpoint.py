@@ -54,3 +54,51 @@ def test_keeps_only_the_last_three(tmp_path):
     manager.wait_until_finished()
     assert sorted(manager.all_steps()) == [2, 3, 4]
     assert int(checkpoint.restore(manager, {"w": jnp.zeros((3,), jnp.int32)})["w"][0]) == 4
+
+
+def test_host_checkpoints_of_the_two_loop_layout_migrate_and_restore(tmp_path):
+    """A Breakout state saved with `obs`/`first` at the top (before the one loop) is moved
+    under `env` by scripts/migrate_host_checkpoints.py and then restores as saved."""
+    import os
+    import sys
+
+    from jaxrl_hb.algos.dqn import recipe
+    from jaxrl_hb.config import from_preset, lanes, stack_lanes, validate
+    from jaxrl_hb.envs.atari import CountingHost
+
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "scripts"))
+    from migrate_host_checkpoints import migrate
+
+    config = validate(
+        from_preset(
+            "default",
+            algo="dqn",
+            num_envs=2,
+            memory_size=64,
+            learning_starts=32,
+            batch_size=4,
+            periods_per_chunk=2,
+            chunk_unroll=1,
+        )  # fmt: skip
+    )
+    lane_configs = lanes(config)
+    runtime = recipe.build_runtime(config, lane_configs, host_factory=CountingHost)
+    hparams = stack_lanes(lane_configs)
+    state = runtime.init(jnp.stack([jax.random.key(1)]), hparams)
+    state, _ = runtime.run_chunk(state, hparams)
+    old_layout = {
+        "agent": state.agent,
+        "buffer": state.buffer,
+        "obs": state.env.obs,
+        "first": state.env.first,
+        "key": state.key,
+        "env_steps": state.env_steps,
+    }
+    run_dir = tmp_path / "run"
+    manager = checkpoint.make_manager(str(run_dir / "checkpoints"))
+    checkpoint.save(manager, 8, old_layout)
+    manager.wait_until_finished()
+    assert migrate(str(run_dir)) == [8]
+    assert migrate(str(run_dir)) == []  # already migrated: left alone
+    manager = checkpoint.make_manager(str(run_dir / "checkpoints"))
+    _assert_same(checkpoint.restore(manager, state), state)

@@ -24,6 +24,7 @@ gamma^m (1 - terminated) as `discount`.
 the live capacity a state leaf so sweep lanes can wrap at their own memory size.
 """
 
+import functools
 from typing import NamedTuple
 
 import chex
@@ -94,6 +95,179 @@ def _keep_mask(firsts: chex.Array) -> chex.Array:
     return later_after == 0
 
 
+class FrameLayout(NamedTuple):
+    """The static shape of a frame ring, which every buffer function reads."""
+
+    max_slots: int  # time slots allocated (memory_size // num_envs)
+    batch_size: int
+    num_envs: int
+    n_step: int
+
+
+def _init(layout: FrameLayout, capacity=None) -> BufferState:
+    example = frame_item_example(layout.num_envs)
+    data = jax.tree.map(lambda x: jnp.zeros((layout.max_slots,) + x.shape, x.dtype), example)
+    slots = layout.max_slots if capacity is None else jnp.asarray(capacity) // layout.num_envs
+    return BufferState(
+        data=data,
+        position=jnp.zeros((), jnp.int32),
+        size=jnp.zeros((), jnp.int32),
+        capacity=jnp.asarray(slots, jnp.int32),
+    )
+
+
+def _add(state: BufferState, item: FrameItem) -> BufferState:
+    one = jax.tree.map(lambda x: x[None], (state, item))
+    return jax.tree.map(lambda x: x[0], _add_lanes(*one))
+
+
+def _add_lanes(state: BufferState, item: FrameItem) -> BufferState:
+    """`add` for lane-stacked states (leaves [lanes, ...]), in place.
+
+    A vmapped `add` (or a scatter) becomes a select over the written slot that XLA CPU
+    cannot run in place, so it copies the whole ring (350 MB at 50k transitions) on
+    every step; one plain dynamic-update-slice per lane is written in place.
+    """
+    item = item.replace(action=item.action.astype(jnp.uint8))
+
+    def write(buf, x):
+        for lane in range(buf.shape[0]):  # lanes are few and static
+            start = (lane, state.position[lane]) + (0,) * (buf.ndim - 2)
+            buf = jax.lax.dynamic_update_slice(buf, x[lane][None, None], start)
+        return buf
+
+    return state.replace(
+        data=jax.tree.map(write, state.data, item),
+        position=(state.position + 1) % state.capacity,
+        size=jnp.minimum(state.size + 1, state.capacity),
+    )
+
+
+def _slot_of_age(layout: FrameLayout, state: BufferState, age: chex.Array) -> chex.Array:
+    """Slot of the transition `age` steps before the newest complete one (whose n
+    steps of frames are all written)."""
+    return (state.position - 1 - layout.n_step - age) % state.capacity
+
+
+def _num_sampleable(layout: FrameLayout, state: BufferState) -> chex.Array:
+    return jnp.maximum(state.size - reserved_slots(layout.n_step), 1)
+
+
+def _is_transition(state: BufferState, index: SlotIndex) -> chex.Array:
+    """bool [batch]: slot t holds a transition (step t was not ALE's auto-reset)."""
+    next_slot = (index.time + 1) % state.capacity
+    return ~state.data.first[next_slot, index.env]
+
+
+def _transition_at_lanes(
+    layout: FrameLayout, state: BufferState, index: SlotIndex, gamma=None
+) -> Transition:
+    """Transitions of lane-stacked states (leaves [lanes, ...]; index [lanes, batch];
+    gamma [lanes], read only when n_step > 1).
+
+    The lane is an explicit gather index, not a vmap axis: XLA CPU runs a gather
+    whose operand is vmapped as a slow element-by-element loop (~100 ms per batch).
+    """
+    if layout.n_step > 1:
+        return _n_step_transition_at_lanes(layout, state, index, gamma)
+    num_lanes = index.time.shape[0]
+    offsets = jnp.arange(-(STACK - 1), 2)  # t-3 .. t+1
+    capacity = state.capacity[:, None, None]
+    slots = (index.time[..., None] + offsets) % capacity  # [lanes, batch, WINDOW]
+    lane = jnp.arange(num_lanes)[:, None, None]
+    env = index.env[..., None]
+    frames = state.data.frame[lane, slots, env]  # [lanes, batch, WINDOW, 84, 84]
+    firsts = state.data.first[lane, slots, env]  # [lanes, batch, WINDOW]
+
+    def stack(lo):
+        keep = _keep_mask(firsts[..., lo : lo + STACK])
+        return jnp.where(keep[..., None, None], frames[:, :, lo : lo + STACK], 0)
+
+    lane, t, e = lane[..., 0], index.time, index.env
+    return Transition(
+        obs=stack(0),
+        action=state.data.action[lane, t, e].astype(jnp.int32),
+        reward=state.data.reward[lane, t, e],
+        next_obs=stack(1),
+        terminated=state.data.terminated[lane, t, e],
+    )
+
+
+def _stacks_at(state: BufferState, lane, slot, env) -> chex.Array:
+    """uint8 [lanes, batch, 4, 84, 84]: stack(slot) for index arrays [lanes, batch]."""
+    slots = (slot[..., None] + jnp.arange(-(STACK - 1), 1)) % state.capacity[:, None, None]
+    lane, env = lane[..., None], env[..., None]
+    keep = _keep_mask(state.data.first[lane, slots, env])
+    return jnp.where(keep[..., None, None], state.data.frame[lane, slots, env], 0)
+
+
+def _n_step_transition_at_lanes(
+    layout: FrameLayout, state: BufferState, index: SlotIndex, gamma
+) -> Transition:
+    """`transition_at_lanes` for n_step > 1: m <= n rewards, then stack(t + m)."""
+    if gamma is None:
+        raise ValueError(f"an n-step replay (n_step={layout.n_step}) samples with gamma")
+    n_step, num_lanes = layout.n_step, index.time.shape[0]
+    capacity = state.capacity[:, None, None]
+    lane = jnp.arange(num_lanes)[:, None]
+    lane3, env3 = lane[..., None], index.env[..., None]
+    steps = (index.time[..., None] + jnp.arange(n_step)) % capacity  # t .. t+n-1
+    rewards = state.data.reward[lane3, steps, env3]  # [lanes, batch, n]
+    terminated = state.data.terminated[lane3, steps, env3]
+    # Slot t+k+1 is a transition unless the slot after it starts a game (auto-reset).
+    after_next = (index.time[..., None] + jnp.arange(2, n_step + 1)) % capacity
+    next_is_reset = state.data.first[lane3, after_next, env3]  # [lanes, batch, n-1]
+    goes_on = ~terminated[..., :-1] & ~next_is_reset
+    ones = jnp.ones_like(goes_on[..., :1])
+    counted = jnp.cumprod(jnp.concatenate([ones, goes_on], axis=-1), axis=-1)  # [.., n]
+    m = jnp.sum(counted, axis=-1)  # 1 .. n rewards
+    g = jnp.asarray(gamma, jnp.float32)[:, None, None]
+    powers = g ** jnp.arange(n_step, dtype=jnp.float32)  # [lanes, 1, n]
+    last_terminated = jnp.take_along_axis(terminated, (m - 1)[..., None], axis=-1)[..., 0]
+    bootstrap = g[..., 0] ** m.astype(jnp.float32)
+    return Transition(
+        obs=_stacks_at(state, lane, index.time, index.env),
+        action=state.data.action[lane, index.time, index.env].astype(jnp.int32),
+        reward=jnp.sum(jnp.where(counted, powers * rewards, 0.0), axis=-1),
+        next_obs=_stacks_at(state, lane, (index.time + m) % capacity[..., 0], index.env),
+        terminated=last_terminated,
+        discount=jnp.where(last_terminated, 0.0, bootstrap),
+    )
+
+
+def _transition_at(
+    layout: FrameLayout, state: BufferState, index: SlotIndex, gamma=None
+) -> Transition:
+    one = jax.tree.map(lambda x: x[None], (state, index))
+    gamma = None if gamma is None else jnp.asarray(gamma)[None]
+    return jax.tree.map(lambda x: x[0], _transition_at_lanes(layout, *one, gamma))
+
+
+def _sample_index(layout: FrameLayout, state: BufferState, key: chex.PRNGKey) -> SlotIndex:
+    age_key, env_key = jax.random.split(key)
+    count = _num_sampleable(layout, state)
+    age = jax.random.randint(age_key, (layout.batch_size,), 0, count)
+    env = jax.random.randint(env_key, (layout.batch_size,), 0, layout.num_envs)
+    bad = ~_is_transition(state, SlotIndex(_slot_of_age(layout, state, age), env))
+    # An auto-reset slot's neighbours are both transitions (a game lasts > 1 step):
+    # take the older one, or the newer one at the oldest end of the ring.
+    age = jnp.where(bad, jnp.where(age == count - 1, age - 1, age + 1), age)
+    return SlotIndex(_slot_of_age(layout, state, age), env)
+
+
+def _sample(layout: FrameLayout, state: BufferState, key: chex.PRNGKey, gamma=None) -> Transition:
+    return _transition_at(layout, state, _sample_index(layout, state, key), gamma)
+
+
+def _sample_lanes(
+    layout: FrameLayout, state: BufferState, keys: chex.PRNGKey, gamma=None
+) -> Transition:
+    """One batch per lane from lane-stacked states; keys [lanes] (gamma [lanes]) ->
+    leaves [lanes, batch]."""
+    index = jax.vmap(functools.partial(_sample_index, layout))(state, keys)
+    return _transition_at_lanes(layout, state, index, gamma)
+
+
 def make_frame_buffer(
     memory_size: int, batch_size: int, num_envs: int, n_step: int = 1
 ) -> "FrameReplay":
@@ -114,161 +288,21 @@ def make_frame_buffer(
         )
     if batch_size > memory_size:
         raise ValueError(f"batch_size={batch_size} is larger than the replay memory {memory_size}")
-    example = frame_item_example(num_envs)
 
-    def init(capacity=None) -> BufferState:
-        data = jax.tree.map(lambda x: jnp.zeros((max_slots,) + x.shape, x.dtype), example)
-        slots = max_slots if capacity is None else jnp.asarray(capacity) // num_envs
-        return BufferState(
-            data=data,
-            position=jnp.zeros((), jnp.int32),
-            size=jnp.zeros((), jnp.int32),
-            capacity=jnp.asarray(slots, jnp.int32),
-        )
-
-    def add(state: BufferState, item: FrameItem) -> BufferState:
-        one = jax.tree.map(lambda x: x[None], (state, item))
-        return jax.tree.map(lambda x: x[0], add_lanes(*one))
-
-    def add_lanes(state: BufferState, item: FrameItem) -> BufferState:
-        """`add` for lane-stacked states (leaves [lanes, ...]), in place.
-
-        A vmapped `add` (or a scatter) becomes a select over the written slot that XLA CPU
-        cannot run in place, so it copies the whole ring (350 MB at 50k transitions) on
-        every step; one plain dynamic-update-slice per lane is written in place.
-        """
-        item = item.replace(action=item.action.astype(jnp.uint8))
-
-        def write(buf, x):
-            for lane in range(buf.shape[0]):  # lanes are few and static
-                start = (lane, state.position[lane]) + (0,) * (buf.ndim - 2)
-                buf = jax.lax.dynamic_update_slice(buf, x[lane][None, None], start)
-            return buf
-
-        return state.replace(
-            data=jax.tree.map(write, state.data, item),
-            position=(state.position + 1) % state.capacity,
-            size=jnp.minimum(state.size + 1, state.capacity),
-        )
-
-    def slot_of_age(state: BufferState, age: chex.Array) -> chex.Array:
-        """Slot of the transition `age` steps before the newest complete one (whose n
-        steps of frames are all written)."""
-        return (state.position - 1 - n_step - age) % state.capacity
-
-    def num_sampleable(state: BufferState) -> chex.Array:
-        return jnp.maximum(state.size - reserved_slots(n_step), 1)
-
-    def is_transition(state: BufferState, index: SlotIndex) -> chex.Array:
-        """bool [batch]: slot t holds a transition (step t was not ALE's auto-reset)."""
-        next_slot = (index.time + 1) % state.capacity
-        return ~state.data.first[next_slot, index.env]
-
-    def transition_at_lanes(state: BufferState, index: SlotIndex, gamma=None) -> Transition:
-        """Transitions of lane-stacked states (leaves [lanes, ...]; index [lanes, batch];
-        gamma [lanes], read only when n_step > 1).
-
-        The lane is an explicit gather index, not a vmap axis: XLA CPU runs a gather
-        whose operand is vmapped as a slow element-by-element loop (~100 ms per batch).
-        """
-        if n_step > 1:
-            return n_step_transition_at_lanes(state, index, gamma)
-        num_lanes = index.time.shape[0]
-        offsets = jnp.arange(-(STACK - 1), 2)  # t-3 .. t+1
-        capacity = state.capacity[:, None, None]
-        slots = (index.time[..., None] + offsets) % capacity  # [lanes, batch, WINDOW]
-        lane = jnp.arange(num_lanes)[:, None, None]
-        env = index.env[..., None]
-        frames = state.data.frame[lane, slots, env]  # [lanes, batch, WINDOW, 84, 84]
-        firsts = state.data.first[lane, slots, env]  # [lanes, batch, WINDOW]
-
-        def stack(lo):
-            keep = _keep_mask(firsts[..., lo : lo + STACK])
-            return jnp.where(keep[..., None, None], frames[:, :, lo : lo + STACK], 0)
-
-        lane, t, e = lane[..., 0], index.time, index.env
-        return Transition(
-            obs=stack(0),
-            action=state.data.action[lane, t, e].astype(jnp.int32),
-            reward=state.data.reward[lane, t, e],
-            next_obs=stack(1),
-            terminated=state.data.terminated[lane, t, e],
-        )
-
-    def stacks_at(state: BufferState, lane, slot, env) -> chex.Array:
-        """uint8 [lanes, batch, 4, 84, 84]: stack(slot) for index arrays [lanes, batch]."""
-        slots = (slot[..., None] + jnp.arange(-(STACK - 1), 1)) % state.capacity[:, None, None]
-        lane, env = lane[..., None], env[..., None]
-        keep = _keep_mask(state.data.first[lane, slots, env])
-        return jnp.where(keep[..., None, None], state.data.frame[lane, slots, env], 0)
-
-    def n_step_transition_at_lanes(state: BufferState, index: SlotIndex, gamma) -> Transition:
-        """`transition_at_lanes` for n_step > 1: m <= n rewards, then stack(t + m)."""
-        if gamma is None:
-            raise ValueError(f"an n-step replay (n_step={n_step}) samples with gamma")
-        num_lanes = index.time.shape[0]
-        capacity = state.capacity[:, None, None]
-        lane = jnp.arange(num_lanes)[:, None]
-        lane3, env3 = lane[..., None], index.env[..., None]
-        steps = (index.time[..., None] + jnp.arange(n_step)) % capacity  # t .. t+n-1
-        rewards = state.data.reward[lane3, steps, env3]  # [lanes, batch, n]
-        terminated = state.data.terminated[lane3, steps, env3]
-        # Slot t+k+1 is a transition unless the slot after it starts a game (auto-reset).
-        after_next = (index.time[..., None] + jnp.arange(2, n_step + 1)) % capacity
-        next_is_reset = state.data.first[lane3, after_next, env3]  # [lanes, batch, n-1]
-        goes_on = ~terminated[..., :-1] & ~next_is_reset
-        ones = jnp.ones_like(goes_on[..., :1])
-        counted = jnp.cumprod(jnp.concatenate([ones, goes_on], axis=-1), axis=-1)  # [.., n]
-        m = jnp.sum(counted, axis=-1)  # 1 .. n rewards
-        g = jnp.asarray(gamma, jnp.float32)[:, None, None]
-        powers = g ** jnp.arange(n_step, dtype=jnp.float32)  # [lanes, 1, n]
-        last_terminated = jnp.take_along_axis(terminated, (m - 1)[..., None], axis=-1)[..., 0]
-        bootstrap = g[..., 0] ** m.astype(jnp.float32)
-        return Transition(
-            obs=stacks_at(state, lane, index.time, index.env),
-            action=state.data.action[lane, index.time, index.env].astype(jnp.int32),
-            reward=jnp.sum(jnp.where(counted, powers * rewards, 0.0), axis=-1),
-            next_obs=stacks_at(state, lane, (index.time + m) % capacity[..., 0], index.env),
-            terminated=last_terminated,
-            discount=jnp.where(last_terminated, 0.0, bootstrap),
-        )
-
-    def transition_at(state: BufferState, index: SlotIndex, gamma=None) -> Transition:
-        one = jax.tree.map(lambda x: x[None], (state, index))
-        gamma = None if gamma is None else jnp.asarray(gamma)[None]
-        return jax.tree.map(lambda x: x[0], transition_at_lanes(*one, gamma))
-
-    def sample_index(state: BufferState, key: chex.PRNGKey) -> SlotIndex:
-        age_key, env_key = jax.random.split(key)
-        count = num_sampleable(state)
-        age = jax.random.randint(age_key, (batch_size,), 0, count)
-        env = jax.random.randint(env_key, (batch_size,), 0, num_envs)
-        bad = ~is_transition(state, SlotIndex(slot_of_age(state, age), env))
-        # An auto-reset slot's neighbours are both transitions (a game lasts > 1 step):
-        # take the older one, or the newer one at the oldest end of the ring.
-        age = jnp.where(bad, jnp.where(age == count - 1, age - 1, age + 1), age)
-        return SlotIndex(slot_of_age(state, age), env)
-
-    def sample(state: BufferState, key: chex.PRNGKey, gamma=None) -> Transition:
-        return transition_at(state, sample_index(state, key), gamma)
-
-    def sample_lanes(state: BufferState, keys: chex.PRNGKey, gamma=None) -> Transition:
-        """One batch per lane from lane-stacked states; keys [lanes] (gamma [lanes]) ->
-        leaves [lanes, batch]."""
-        return transition_at_lanes(state, jax.vmap(sample_index)(state, keys), gamma)
-
+    layout = FrameLayout(max_slots, batch_size, num_envs, n_step)
+    bind = functools.partial
     return FrameReplay(
-        init,
-        add,
-        sample,
-        add_lanes,
-        sample_lanes,
-        slot_of_age,
-        num_sampleable,
-        is_transition,
-        transition_at,
-        sample_index,
-        n_step,
+        init=bind(_init, layout),
+        add=_add,
+        sample=bind(_sample, layout),
+        add_lanes=_add_lanes,
+        sample_lanes=bind(_sample_lanes, layout),
+        slot_of_age=bind(_slot_of_age, layout),
+        num_sampleable=bind(_num_sampleable, layout),
+        is_transition=_is_transition,
+        transition_at=bind(_transition_at, layout),
+        sample_index=bind(_sample_index, layout),
+        n_step=n_step,
     )
 
 

@@ -1,16 +1,16 @@
 """The paper's experiments as data: one `experiments/<name>/experiment.json` each.
 
 An experiment is a sweep (`python -m jaxrl_hb.run` with comma-list flags and `--seeds`)
-at one of three budgets, followed by the sweep's aggregate figures and summary
+at one of four budgets, followed by the sweep's aggregate figures and summary
 (`aggregate.py`), copied next to the experiment as `figures/<budget>_*.png|csv`.
 
 experiment.json holds:
   title, paper_figures   what it reproduces (e.g. "Figs. 4-5")
   algo, preset           the baseline it varies
   sweep                  {"gamma": [0.99, 0.9, 0.8]}: flag name -> values
-  budgets                {"smoke" | "cpu" | "paper": {"seeds": n, "flags": {flag: value}}},
+  budgets                {"smoke" | "cpu" | "long" | "paper": {"seeds": n, "flags": {...}}},
                          optionally with its own "sweep" (memory sizes scaled to the budget)
-                         and "preset" (the cpu budget starts from our tuned default)
+                         and "preset" (cpu and long start from our tuned presets)
 
     python experiments/dqn_gamma/run.py --budget smoke      # a few minutes on CPU
 """
@@ -23,7 +23,7 @@ import sys
 
 from jaxrl_hb.config import ConfigError
 
-BUDGETS = ("smoke", "cpu", "paper")
+BUDGETS = ("smoke", "cpu", "long", "paper")
 SPEC_FILE = "experiment.json"
 FIGURES = {"aggregate_return.png": "return.png", "aggregate_loss.png": "curves.png"}
 

@@ -14,12 +14,19 @@ from jaxrl_hb.config import RunConfig
 
 # A sweep lane's records carry its seed and swept values under their config names.
 CONFIG_FIELDS = frozenset(f.name for f in dataclasses.fields(RunConfig))
+# The TD loss of the value network, as each algorithm's update names it.
+TD_LOSSES = ("critic_loss", "loss")
+# Derived on reading (not stored): the TD loss over the squared mean value, the squared
+# TD error relative to |Q|. The raw loss grows with the value scale r / (1 - gamma), so
+# only this ratio compares runs of different discount factors.
+NORMALISED_LOSS = "normalised_loss"
 # Agent metrics drawn as curves (the losses figure), in panel order; a run plots those it has.
-PLOTTED_METRICS = ("critic_loss", "actor_loss", "loss", "q_mean", "epsilon")
+PLOTTED_METRICS = ("critic_loss", "actor_loss", "loss", NORMALISED_LOSS, "q_mean", "epsilon")
 
 
 def read_metrics(path: str) -> list[dict]:
-    """The records of a metrics.jsonl in file order, up to the first line that does not parse.
+    """The records of a metrics.jsonl in file order, up to the first line that does not parse,
+    each with its derived `normalised_loss` where it has a TD loss and a mean Q.
 
     A run that is still training (or was killed) can leave a half-written last line; what
     came before it is complete.
@@ -30,10 +37,19 @@ def read_metrics(path: str) -> list[dict]:
             if not line.strip():
                 continue
             try:
-                records.append(json.loads(line))
+                records.append(with_normalised_loss(json.loads(line)))
             except json.JSONDecodeError:
                 break
     return records
+
+
+def with_normalised_loss(record: dict) -> dict:
+    """The record, plus `normalised_loss` = TD loss / q_mean^2 when both are logged."""
+    loss = next((record[k] for k in TD_LOSSES if record.get(k) is not None), None)
+    q_mean = record.get("q_mean")
+    if loss is not None and q_mean:  # no ratio for a zero or missing mean Q
+        record[NORMALISED_LOSS] = loss / q_mean**2
+    return record
 
 
 def records_until(records: list[dict], last_env_step: int) -> list[dict]:

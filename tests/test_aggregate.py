@@ -267,6 +267,21 @@ def test_a_half_logged_last_chunk_is_not_forward_filled(tmp_path):
 # -- finals and the summary -----------------------------------------------------------
 
 
+def test_normalised_loss_is_the_td_loss_over_the_squared_mean_q(sweep_dir):
+    """Derived on reading: loss / q_mean^2 where both are logged and q_mean is not 0."""
+    records = metrics.read_metrics(str(sweep_dir / rundir.METRICS_FILE))
+    for record in records:
+        if record["loss"] is None or not record["q_mean"]:
+            assert metrics.NORMALISED_LOSS not in record  # chunk 1, or seed 0's q_mean 0
+        else:
+            assert record[metrics.NORMALISED_LOSS] == pytest.approx(
+                record["loss"] / record["q_mean"] ** 2
+            )
+    ddpg = metrics.with_normalised_loss({"critic_loss": 8.0, "actor_loss": -3.0, "q_mean": -2.0})
+    assert ddpg[metrics.NORMALISED_LOSS] == 2.0  # DDPG's TD loss is its critic's
+    assert metrics.NORMALISED_LOSS in metrics.PLOTTED_METRICS
+
+
 def test_lane_final_prefers_eval_json_then_eval_return_then_last_episodes():
     rows = [{"env_step": t, "episode_return": float(t)} for t in range(1, 21)]
     assert lane_final(rows) == (pytest.approx(19.5), "episode_return")  # last 2 of 20

@@ -15,6 +15,7 @@ the target half under a stop-gradient:
   y = r + gamma * (1 - terminated) * min_i sg(Q_i(s', clip(mu(s') + eps))).
 """
 
+import functools
 from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
@@ -178,6 +179,33 @@ def make_td3_learner(actor, critic, obs_dim, action_dim, num_critics, low, high,
     return Learner(init, policy, critic_step, actor_step)
 
 
+def crossq_critic_loss(params, critic, stats, joint_obs, joint_action, batch, hparams):
+    """CrossQ's critic loss: one batch-renormed pass over [s; s'] with [a; a'], the TD
+    target from the s' half (stop-gradient, min over critics); aux (Q(s, a) of the first
+    critic [batch], the updated batch statistics)."""
+
+    def one(variables):
+        return critic.apply(variables, joint_obs, joint_action, train=True, mutable=["batch_stats"])
+
+    size = batch.obs.shape[0]
+    q_joint, updated = jax.vmap(one)({"params": params, "batch_stats": stats})
+    q, next_q = q_joint[:, :size], q_joint[:, size:]  # [num_critics, batch] each
+    next_q = jax.lax.stop_gradient(jnp.min(next_q, axis=0))
+    target_q = td_target(batch, next_q, hparams.gamma)
+    total = jnp.sum(jnp.mean(jnp.square(q - target_q[None]), axis=-1))
+    return total, (q[0], updated["batch_stats"])
+
+
+def crossq_actor_loss(params, actor, critic, stats, first_critic, obs):
+    """-mean Q_1(s, mu(s)) with the actor in training mode (batch renorm); aux: its
+    updated batch statistics."""
+    action, updated = actor.apply(
+        {"params": params, "batch_stats": stats}, obs, train=True, mutable=["batch_stats"]
+    )
+    q = critic.apply(first_critic, obs, action, train=False)
+    return -jnp.mean(q), updated["batch_stats"]
+
+
 def make_crossq_learner(actor, critic, obs_dim, action_dim, num_critics, low, high, adam):
     """The CrossQ-style variant: batch renorm, no target networks, one joint critic pass.
 
@@ -204,26 +232,11 @@ def make_crossq_learner(actor, critic, obs_dim, action_dim, num_critics, low, hi
 
     def critic_step(state: DDPGState, batch: Transition, hparams: DDPGHParams, key):
         next_action = smoothed_next_action(policy, state, batch, hparams, key, low, high)
-        size = batch.obs.shape[0]
         joint_obs = jnp.concatenate([batch.obs, batch.next_obs])
         joint_action = jnp.concatenate([batch.action, next_action])
         stats = state.critic_params["batch_stats"]
-
-        def loss(params):
-            def one(variables):
-                return critic.apply(
-                    variables, joint_obs, joint_action, train=True, mutable=["batch_stats"]
-                )
-
-            q_joint, updated = jax.vmap(one)({"params": params, "batch_stats": stats})
-            q, next_q = q_joint[:, :size], q_joint[:, size:]  # [num_critics, batch] each
-            next_q = jax.lax.stop_gradient(jnp.min(next_q, axis=0))
-            target_q = td_target(batch, next_q, hparams.gamma)
-            total = jnp.sum(jnp.mean(jnp.square(q - target_q[None]), axis=-1))
-            return total, (q[0], updated["batch_stats"])
-
-        (c_loss, (q, new_stats)), grads = jax.value_and_grad(loss, has_aux=True)(
-            state.critic_params["params"]
+        (c_loss, (q, new_stats)), grads = jax.value_and_grad(crossq_critic_loss, has_aux=True)(
+            state.critic_params["params"], critic, stats, joint_obs, joint_action, batch, hparams
         )
         params, critic_opt_state = adam_step(
             grads, state.critic_opt_state, state.critic_params["params"], hparams.critic_lr, adam
@@ -237,16 +250,8 @@ def make_crossq_learner(actor, critic, obs_dim, action_dim, num_critics, low, hi
     def actor_step(state: DDPGState, obs: chex.Array, hparams: DDPGHParams):
         first_critic = jax.tree.map(lambda x: x[0], state.critic_params)
         stats = state.actor_params["batch_stats"]
-
-        def loss(params):
-            action, updated = actor.apply(
-                {"params": params, "batch_stats": stats}, obs, train=True, mutable=["batch_stats"]
-            )
-            q = critic.apply(first_critic, obs, action, train=False)
-            return -jnp.mean(q), updated["batch_stats"]
-
-        (a_loss, new_stats), grads = jax.value_and_grad(loss, has_aux=True)(
-            state.actor_params["params"]
+        (a_loss, new_stats), grads = jax.value_and_grad(crossq_actor_loss, has_aux=True)(
+            state.actor_params["params"], actor, critic, stats, first_critic, obs
         )
         params, actor_opt_state = adam_step(
             grads, state.actor_opt_state, state.actor_params["params"], hparams.actor_lr, adam
@@ -258,6 +263,67 @@ def make_crossq_learner(actor, critic, obs_dim, action_dim, num_critics, low, hi
         return state, a_loss
 
     return Learner(init, policy, critic_step, actor_step)
+
+
+def _act(
+    learner: Learner, limits: tuple, state: DDPGState, obs, key, hparams: DDPGHParams, env_step
+) -> chex.Array:
+    """Uniform random before learning_starts, then mu(s) + N(0, noise^2), clipped."""
+    action_dim, action_low, action_high = limits
+    uniform_key, noise_key = jax.random.split(key)
+    shape = obs.shape[:-1] + (action_dim,)
+    random_action = jax.random.uniform(uniform_key, shape, minval=action_low, maxval=action_high)
+    noise = hparams.exploration_noise * jax.random.normal(noise_key, shape)
+    policy_action = jnp.clip(learner.policy(state, obs) + noise, action_low, action_high)
+    return jnp.where(env_step < hparams.learning_starts, random_action, policy_action)
+
+
+def _update(
+    learner: Learner,
+    policy_delay: int,
+    state: DDPGState,
+    batch: Transition,
+    hparams: DDPGHParams,
+    key: chex.PRNGKey,
+):
+    """One critic step and, on every policy_delay-th call, actor and target steps.
+
+    The reference semantics of one update. The actor's step is computed on every
+    call and kept by a select (a branch under vmap is a select anyway), so the
+    training loop uses `update_block` instead, which computes it only where kept.
+    """
+    stepped, c_loss, q = learner.critic_step(state, batch, hparams, key)
+    moved, a_loss = learner.actor_step(stepped, batch.obs, hparams)
+    move = (state.updates + 1) % policy_delay == 0
+    new_state = select_tree(move, moved, stepped).replace(updates=state.updates + 1)
+    metrics = {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": jnp.mean(q)}
+    return new_state, metrics
+
+
+def _update_block(
+    learner: Learner, policy_delay: int, state: DDPGState, batches: Transition, hparams, keys
+):
+    """`policy_delay` updates in a row: that many critic steps, then one actor and target
+    step; equal to as many `update` calls when state.updates % policy_delay == 0.
+
+    batches: Transition with leaves [policy_delay, batch, ...]; keys [policy_delay].
+    Metrics: critic loss and Q averaged over the block's critic steps, the actor loss of
+    its one actor step.
+    """
+    losses, q_means = [], []
+    for i in range(policy_delay):  # unrolled: policy_delay is small and static
+        batch = jax.tree.map(lambda x, i=i: x[i], batches)
+        state, c_loss, q = learner.critic_step(state, batch, hparams, keys[i])
+        state = state.replace(updates=state.updates + 1)
+        losses.append(c_loss)
+        q_means.append(jnp.mean(q))
+    state, a_loss = learner.actor_step(state, batch.obs, hparams)
+    metrics = {
+        "critic_loss": jnp.mean(jnp.stack(losses)),
+        "actor_loss": a_loss,
+        "q_mean": jnp.mean(jnp.stack(q_means)),
+    }
+    return state, metrics
 
 
 def make_ddpg(
@@ -294,63 +360,11 @@ def make_ddpg(
         critic = Critic(tuple(critic_hidden), critic_layer_norm)
         learner = make_td3_learner(actor, critic, *shapes)
 
-    def init(key: chex.PRNGKey, hparams: DDPGHParams) -> DDPGState:
-        del hparams
-        return learner.init(key)
-
-    def act(state: DDPGState, obs, key, hparams: DDPGHParams, env_step) -> chex.Array:
-        """Uniform random before learning_starts, then mu(s) + N(0, noise^2), clipped."""
-        uniform_key, noise_key = jax.random.split(key)
-        shape = obs.shape[:-1] + (action_dim,)
-        random_action = jax.random.uniform(
-            uniform_key, shape, minval=action_low, maxval=action_high
-        )
-        noise = hparams.exploration_noise * jax.random.normal(noise_key, shape)
-        policy_action = jnp.clip(learner.policy(state, obs) + noise, action_low, action_high)
-        return jnp.where(env_step < hparams.learning_starts, random_action, policy_action)
-
-    def update(state: DDPGState, batch: Transition, hparams: DDPGHParams, key: chex.PRNGKey):
-        """One critic step and, on every policy_delay-th call, actor and target steps.
-
-        The reference semantics of one update. The actor's step is computed on every
-        call and kept by a select (a branch under vmap is a select anyway), so the
-        training loop uses `update_block` instead, which computes it only where kept.
-        """
-        stepped, c_loss, q = learner.critic_step(state, batch, hparams, key)
-        moved, a_loss = learner.actor_step(stepped, batch.obs, hparams)
-        move = (state.updates + 1) % policy_delay == 0
-        new_state = select_tree(move, moved, stepped).replace(updates=state.updates + 1)
-        metrics = {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": jnp.mean(q)}
-        return new_state, metrics
-
-    def update_block(state: DDPGState, batches: Transition, hparams: DDPGHParams, keys):
-        """`policy_delay` updates in a row: that many critic steps, then one actor and target
-        step; equal to as many `update` calls when state.updates % policy_delay == 0.
-
-        batches: Transition with leaves [policy_delay, batch, ...]; keys [policy_delay].
-        Metrics: critic loss and Q averaged over the block's critic steps, the actor loss of
-        its one actor step.
-        """
-        losses, q_means = [], []
-        for i in range(policy_delay):  # unrolled: policy_delay is small and static
-            batch = jax.tree.map(lambda x, i=i: x[i], batches)
-            state, c_loss, q = learner.critic_step(state, batch, hparams, keys[i])
-            state = state.replace(updates=state.updates + 1)
-            losses.append(c_loss)
-            q_means.append(jnp.mean(q))
-        state, a_loss = learner.actor_step(state, batch.obs, hparams)
-        metrics = {
-            "critic_loss": jnp.mean(jnp.stack(losses)),
-            "actor_loss": a_loss,
-            "q_mean": jnp.mean(jnp.stack(q_means)),
-        }
-        return state, metrics
-
     return Agent(
-        init=init,
-        act=act,
+        init=lambda key, hparams: learner.init(key),
+        act=functools.partial(_act, learner, (action_dim, action_low, action_high)),
         greedy=learner.policy,
-        update=update,
-        update_block=update_block,
+        update=functools.partial(_update, learner, policy_delay),
+        update_block=functools.partial(_update_block, learner, policy_delay),
         block_size=policy_delay,
     )

@@ -65,6 +65,39 @@ def td_loss(params, q_network, batch: Transition, target_q: chex.Array):
     return jnp.mean(optax.huber_loss(q, target_q)), q
 
 
+def next_value(q_network, online_argmax: bool, state: DQNState, next_obs) -> chex.Array:
+    """[batch]: Q'(s', a*) with a* the online argmax (double DQN) or the target's."""
+    next_target_q = q_network.apply(state.target_params, next_obs)  # [batch, A]
+    if online_argmax:
+        next_action = jnp.argmax(q_network.apply(state.params, next_obs), axis=-1)
+    else:
+        next_action = jnp.argmax(next_target_q, axis=-1)
+    return jnp.take_along_axis(next_target_q, next_action[:, None], axis=-1)[:, 0]
+
+
+def td_target(batch: Transition, next_q: chex.Array, gamma: chex.Array) -> chex.Array:
+    """Fixed targets [batch]: r + gamma (1 - terminated) Q', or with an n-step batch's own
+    `discount` (gamma^m, 0 at a terminal) in place of gamma (1 - terminated)."""
+    if batch.discount is None:
+        not_done = 1.0 - batch.terminated.astype(jnp.float32)
+        return jax.lax.stop_gradient(batch.reward + gamma * not_done * next_q)
+    return jax.lax.stop_gradient(batch.reward + batch.discount * next_q)
+
+
+def apply_gradients(state: DQNState, grads, hparams: DQNHParams) -> DQNState:
+    """One Adam step at hparams.lr; the target takes the params every target_update_every."""
+    updates, opt_state = _adam.update(grads, state.opt_state)
+    params = optax.apply_updates(state.params, apply_lr(updates, hparams.lr))
+    count = state.updates + 1
+    refresh = count % hparams.target_update_every == 0
+    return DQNState(
+        params=params,
+        target_params=select_tree(refresh, params, state.target_params),
+        opt_state=opt_state,
+        updates=count,
+    )
+
+
 def make_dqn(
     q_network: nn.Module,
     obs_example: chex.Array,
@@ -103,14 +136,7 @@ def make_dqn(
         explore = jax.random.uniform(explore_key, (n,)) < epsilon_at(hparams, env_step)
         return jnp.where(explore, random_action, greedy(state, obs))
 
-    def next_value(state: DQNState, next_obs: chex.Array) -> chex.Array:
-        """[batch]: Q'(s', a*) with a* the online (double) or target argmax."""
-        next_target_q = q_network.apply(state.target_params, next_obs)  # [batch, A]
-        if double and not shared_target:
-            next_action = jnp.argmax(q_network.apply(state.params, next_obs), axis=-1)
-        else:
-            next_action = jnp.argmax(next_target_q, axis=-1)
-        return jnp.take_along_axis(next_target_q, next_action[:, None], axis=-1)[:, 0]
+    online_argmax = double and not shared_target
 
     def update(state: DQNState, batch: Transition, hparams: DQNHParams, key: chex.PRNGKey):
         # Without augmentation DQN's update is deterministic given the batch.
@@ -119,27 +145,12 @@ def make_dqn(
             batch = batch.replace(
                 obs=augment(obs_key, batch.obs), next_obs=augment(next_key, batch.next_obs)
             )
-        next_q = next_value(state, batch.next_obs)
-        if batch.discount is None:
-            not_done = 1.0 - batch.terminated.astype(jnp.float32)
-            target_q = jax.lax.stop_gradient(batch.reward + hparams.gamma * not_done * next_q)
-        else:
-            target_q = jax.lax.stop_gradient(batch.reward + batch.discount * next_q)
-
+        next_q = next_value(q_network, online_argmax, state, batch.next_obs)
+        target_q = td_target(batch, next_q, hparams.gamma)
         (loss, q), grads = jax.value_and_grad(td_loss, has_aux=True)(
             state.params, q_network, batch, target_q
         )
-        updates, opt_state = _adam.update(grads, state.opt_state)
-        params = optax.apply_updates(state.params, apply_lr(updates, hparams.lr))
-        count = state.updates + 1
-        refresh = count % hparams.target_update_every == 0
-        new_state = DQNState(
-            params=params,
-            target_params=select_tree(refresh, params, state.target_params),
-            opt_state=opt_state,
-            updates=count,
-        )
-        return new_state, {"loss": loss, "q_mean": jnp.mean(q)}
+        return apply_gradients(state, grads, hparams), {"loss": loss, "q_mean": jnp.mean(q)}
 
     return Agent(
         init=init,

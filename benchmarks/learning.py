@@ -11,7 +11,7 @@ it does not know go to `jaxrl_hb.run` (e.g. --batch-size 128). --resume continue
 run (to a larger --total-steps) from its last checkpoint.
 
     python benchmarks/learning.py --algo ddpg --name td3-b128 --seeds 3 --total-steps 300000 \\
-        --eval-every 1 --steps-per-chunk 625 --batch-size 128
+        --eval-every 1 --periods-per-chunk 625 --batch-size 128
     python benchmarks/learning.py --algo ddpg --name td3-b128 --resume --total-steps 1000000
     python benchmarks/learning.py --algo ddpg --name td3-b128 --summarize
 """

@@ -28,7 +28,7 @@ from common import hardware, write_result
 # Per-lane budget: 3 chunks of 1,024 env steps (16 envs), learning from the second, so
 # every lane does 2,048 updates of the default 2x256 actor and twin critics.
 HOPPER = [
-    "--algo", "ddpg", "--env", "hopper", "--steps-per-chunk", "64", "--total-steps", "3072",
+    "--algo", "ddpg", "--env", "hopper", "--periods-per-chunk", "64", "--total-steps", "3072",
     "--learning-starts", "1024", "--eval-episodes", "2", "--checkpoint-every", "1000",
 ]  # fmt: skip
 HOPPER_SWEEP = ["--seeds", "8", "--gamma", "0.99,0.9,0.8"]  # 24 lanes

@@ -136,7 +136,7 @@ def main():
     rows = []
     for preset in args.presets:
         # learning_starts = one chunk, so timing starts with the learner already running
-        overrides = dict(learning_starts=4000, steps_per_chunk=250)
+        overrides = dict(learning_starts=4000, periods_per_chunk=250)
         if args.no_critic_layer_norm:
             overrides["critic_layer_norm"] = False
         config = validate(from_preset(preset, **overrides))
@@ -145,7 +145,7 @@ def main():
             "baseline": lambda: [one_step() for _ in range(args.baseline_steps)],
             "ours": chunk,
         }
-        work = {"baseline": args.baseline_steps, "ours": config.steps_per_chunk * config.num_envs}
+        work = {"baseline": args.baseline_steps, "ours": config.periods_per_chunk * config.num_envs}
         rates = interleaved_rates(runs, work, args.repeats)
         (base, base_all), (ours_rate, ours_all) = rates["baseline"], rates["ours"]
         row = {

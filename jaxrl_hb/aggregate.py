@@ -288,13 +288,21 @@ def _draw(ax, curve: dict, color: str, label: str | None, markers: bool) -> None
 RETURN_UNITS = {"breakout": "game score, 5 lives, unclipped", "hopper": "episode return"}
 
 
-def plot_returns(curves: list, path: str, key: str, title: str, unit: str = "return") -> str:
-    """aggregate_return.png: curves is one (label, curve or None) per group."""
+def plot_returns(
+    curves: list, path: str, key: str, title: str, unit: str = "return", marks=(), caption=""
+) -> str:
+    """aggregate_return.png: curves is one (label, curve or None) per group.
+
+    marks: (group index, value, label) drawn as a dashed level in that group's colour
+    (e.g. what a paper reports); caption: a line of small text under the axes.
+    """
     fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
     for index, (label, curve) in enumerate(curves):
         if curve is not None:
             # Periodic evals are a few points: markers show where they were measured.
             _draw(ax, curve, f"C{index}", label, markers=key == "eval_return")
+    for index, value, label in marks:
+        ax.axhline(value, color=f"C{index}", ls="--", lw=1, label=label)
     if ax.lines:
         ax.legend(fontsize="small")
     else:
@@ -304,10 +312,46 @@ def plot_returns(curves: list, path: str, key: str, title: str, unit: str = "ret
     ax.set_ylabel(f"{unit} ({source})")
     ax.set_title(title, fontsize="medium")
     ax.grid(alpha=0.3)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.06 if caption else 0, 1, 1))
+    if caption:
+        fig.text(0.01, 0.01, caption, fontsize="x-small", wrap=True)
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def return_curves(run_dir: str) -> dict:
+    """A run directory's groups and their return curves, as `aggregate_run` draws them:
+    {"config" (None without config.json), "records", "by_lane", "groups", "curves" (one
+    (label, curve or None) per group), "return_key", "unit"}."""
+    metrics_path = os.path.join(run_dir, rundir.METRICS_FILE)
+    if not os.path.isdir(run_dir):
+        raise ConfigError(f"run dir {run_dir!r} is not a directory")
+    if not os.path.isfile(metrics_path):
+        raise ConfigError(f"run dir {run_dir!r} has no {rundir.METRICS_FILE}")
+    records = read_metrics(metrics_path)
+    if not records:
+        raise ConfigError(f"{metrics_path!r} holds no records yet")
+    # config.json gives the sweep's field order and a single run's seed (its records
+    # carry no seed); without it both are read off the records.
+    config = rundir.load_config(run_dir) if rundir.is_run_dir(run_dir) else None
+    by_lane = lanes_of(records)
+    groups = group_lanes(
+        by_lane,
+        sweep_names=[name for name, _ in config.sweep] if config else None,
+        default_seed=config.seed if config else 0,
+    )
+    present = {k for k in RETURN_KEYS if any(r.get(k) is not None for r in records)}
+    return_key = next((k for k in RETURN_KEYS if k in present), RETURN_KEYS[-1])
+    return {
+        "config": config,
+        "records": records,
+        "by_lane": by_lane,
+        "groups": groups,
+        "curves": [(g.label, group_curve(by_lane, g, return_key)) for g in groups],
+        "return_key": return_key,
+        "unit": RETURN_UNITS.get(config.env, "return") if config else "return",
+    }
 
 
 def plot_losses(panels: dict, path: str, title: str) -> str:
@@ -363,42 +407,22 @@ def aggregate_run(run_dir: str) -> dict:
     "groups": group labels, "return_key": the return metric plotted, "notes": caveats}.
     Raises ConfigError (one line) when run_dir is not a directory or has no metrics.
     """
-    metrics_path = os.path.join(run_dir, rundir.METRICS_FILE)
-    if not os.path.isdir(run_dir):
-        raise ConfigError(f"run dir {run_dir!r} is not a directory")
-    if not os.path.isfile(metrics_path):
-        raise ConfigError(f"run dir {run_dir!r} has no {rundir.METRICS_FILE}")
-    records = read_metrics(metrics_path)
-    if not records:
-        raise ConfigError(f"{metrics_path!r} holds no records yet")
-    # config.json gives the sweep's field order and a single run's seed (its records
-    # carry no seed); without it both are read off the records.
-    config = rundir.load_config(run_dir) if rundir.is_run_dir(run_dir) else None
-    by_lane = lanes_of(records)
-    groups = group_lanes(
-        by_lane,
-        sweep_names=[name for name, _ in config.sweep] if config else None,
-        default_seed=config.seed if config else 0,
-    )
+    run = return_curves(run_dir)
+    config, records, by_lane, groups = run["config"], run["records"], run["by_lane"], run["groups"]
     eval_data, notes = read_eval(run_dir, records)
 
     title = f"{config.algo} {config.env}" if config else os.path.basename(run_dir.rstrip("/"))
     title += ": mean and 95% bootstrap CI over seeds"
     plots_dir = os.path.join(run_dir, rundir.PLOTS_DIR)
     os.makedirs(plots_dir, exist_ok=True)
-    present = [k for k in (*RETURN_KEYS, *LOSS_KEYS) if any(r.get(k) is not None for r in records)]
-    return_key = next((k for k in RETURN_KEYS if k in present), RETURN_KEYS[-1])
-    paths = []
-    curves = [(g.label, group_curve(by_lane, g, return_key)) for g in groups]
-    unit = RETURN_UNITS.get(config.env, "return") if config else "return"
-    paths.append(
-        plot_returns(curves, os.path.join(plots_dir, RETURN_PLOT), return_key, title, unit)
-    )
-    panels = {
-        key: [(g.label, group_curve(by_lane, g, key)) for g in groups]
-        for key in LOSS_KEYS
-        if key in present
-    }
+    return_key = run["return_key"]
+    paths = [
+        plot_returns(
+            run["curves"], os.path.join(plots_dir, RETURN_PLOT), return_key, title, run["unit"]
+        )
+    ]
+    present = [k for k in LOSS_KEYS if any(r.get(k) is not None for r in records)]
+    panels = {key: [(g.label, group_curve(by_lane, g, key)) for g in groups] for key in present}
     if panels:
         paths.append(plot_losses(panels, os.path.join(plots_dir, LOSS_PLOT), title))
 

@@ -53,6 +53,11 @@ class RunSettings:
     batch_size: int = setting(256, "minibatch size per gradient update")
     memory_size: int = setting(1_000_000, "replay memory capacity, in transitions")
     num_envs: int = setting(16, "parallel envs stepped together")
+    periods_per_chunk: int = setting(
+        250,
+        "train periods per jitted chunk (the host logs and checkpoints between chunks); a "
+        "period is the env steps of one round of updates: one vector step if every step learns",
+    )
     eval_episodes: int = setting(10, "greedy episodes in the final evaluation")
     eval_every: int = setting(0, "also run the greedy evaluation every N chunks (0: only at end)")
     checkpoint_every: int = setting(20, "save an orbax checkpoint every N chunks (and at the end)")
@@ -123,6 +128,7 @@ def validate(config: RunConfig) -> RunConfig:
         "batch_size",
         "memory_size",
         "num_envs",
+        "periods_per_chunk",
         "eval_episodes",
         "checkpoint_every",
         "seeds",
@@ -217,11 +223,26 @@ def to_json_dict(config: RunConfig) -> dict:
 
 
 def from_json_dict(data: dict) -> RunConfig:
+    data = renamed_fields(data)
     known = {f.name for f in dataclasses.fields(RunConfig)}
     unknown = sorted(set(data) - known)
     if unknown:
         raise ConfigError(f"config.json has unknown fields {unknown}")
     return RunConfig(**{k: _tuples(v) for k, v in data.items()})
+
+
+def renamed_fields(data: dict) -> dict:
+    """An older config.json's record under today's field names: a field an algorithm has
+    renamed takes its new name in that algorithm's runs and is dropped in the others'
+    (where it was only an unused default of the flat record)."""
+    data = dict(data)
+    for name, algorithm in ALGOS.items():
+        for old, new in algorithm.renamed_fields.items():
+            if old in data:
+                value = data.pop(old)
+                if data.get("algo") == name:
+                    data[new] = value
+    return data
 
 
 def _tuples(value):

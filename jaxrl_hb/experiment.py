@@ -8,6 +8,9 @@ experiment.json holds:
   title, paper_figures   what it reproduces (e.g. "Figs. 4-5")
   algo, preset           the baseline it varies
   sweep                  {"gamma": [0.99, 0.9, 0.8]}: flag name -> values
+  paper                  what the paper reports: "claim" (its words, shortened) and
+                         "returns" (its reported level per swept value, in the sweep's
+                         order; null where it gives no number)
   budgets                {"smoke" | "cpu" | "long" | "paper": {"seeds": n, "flags": {...}}},
                          optionally with its own "sweep" (memory sizes scaled to the budget)
                          and "preset" (cpu and long start from our tuned presets)
@@ -26,6 +29,9 @@ from jaxrl_hb.config import ConfigError
 BUDGETS = ("smoke", "cpu", "long", "paper")
 SPEC_FILE = "experiment.json"
 FIGURES = {"aggregate_return.png": "return.png", "aggregate_loss.png": "curves.png"}
+# What of a finished run is kept next to the experiment (no checkpoints): enough to
+# redraw its figures and summary (`beside_paper`, the notebook).
+RECORD_FILES = ("config.json", "metrics.jsonl", "eval.json", "summary.csv")
 
 
 def load_spec(folder: str) -> dict:
@@ -35,7 +41,7 @@ def load_spec(folder: str) -> dict:
         raise ConfigError(f"experiment={folder!r} has no {SPEC_FILE}")
     with open(path) as f:
         spec = json.load(f)
-    missing = {"title", "algo", "preset", "sweep", "budgets"} - set(spec)
+    missing = {"title", "algo", "preset", "sweep", "paper", "budgets"} - set(spec)
     if missing:
         raise ConfigError(f"{path}: missing fields {sorted(missing)}")
     if set(spec["budgets"]) != set(BUDGETS):
@@ -133,7 +139,58 @@ def run_experiment(folder: str, budget: str, out: str, figures_dir: str, force=F
             os.path.join(figures_dir, f"{budget}_{name}"),
         )
     shutil.copy(os.path.join(out, SUMMARY_FILE), os.path.join(figures_dir, f"{budget}_summary.csv"))
+    keep_record(out, record_dir(figures_dir, budget))
     return 0
+
+
+def record_dir(figures_dir: str, budget: str) -> str:
+    """Where a finished run's record is kept: figures/<budget>_run/."""
+    return os.path.join(figures_dir, f"{budget}_run")
+
+
+def keep_record(out: str, dest: str) -> None:
+    """Copy the run's RECORD_FILES (those it has) from `out` into `dest`."""
+    os.makedirs(dest, exist_ok=True)
+    for name in RECORD_FILES:
+        if os.path.isfile(os.path.join(out, name)):
+            shutil.copy(os.path.join(out, name), os.path.join(dest, name))
+
+
+def paper_marks(spec: dict, budget: str, groups) -> list[tuple[int, float, str]]:
+    """(group index, level, label) for each group whose swept value the paper reports a
+    level for; groups are matched to the paper's values by their position in the sweep."""
+    returns = spec["paper"]["returns"]
+    _, _, sweep, _ = budget_plan(spec, budget)
+    name = next(iter(sweep), None)
+    marks = []
+    for index, group in enumerate(groups):
+        values = sweep.get(name, [])
+        value = group.values.get(name) if name else None
+        position = 0 if name is None else values.index(value) if value in values else None
+        if position is not None and position < len(returns) and returns[position] is not None:
+            paper_value = f" at {name}={spec['sweep'][name][position]}" if name else ""
+            marks.append((index, returns[position], f"paper: {returns[position]:g}{paper_value}"))
+    return marks
+
+
+def beside_paper(folder: str, budget: str, run_dir: str, path: str) -> str:
+    """The run's greedy return curves (mean and 95% CI per swept value) with the paper's
+    reported levels dashed in the same colours and its claim as the caption; -> path."""
+    from jaxrl_hb.aggregate import plot_returns, return_curves
+
+    spec = load_spec(folder)
+    run = return_curves(run_dir)
+    name = os.path.basename(os.path.abspath(folder))
+    title = f"{name} at the {budget} budget, beside the paper's {spec.get('paper_figures', '')}"
+    return plot_returns(
+        run["curves"],
+        path,
+        run["return_key"],
+        title,
+        run["unit"],
+        marks=paper_marks(spec, budget, run["groups"]),
+        caption=f"The paper: {spec['paper']['claim']}.",
+    )
 
 
 TABLE_HEADER = "| budget | baseline preset | seeds | sweep | flags |"

@@ -337,7 +337,7 @@ def make_jax_env_loop(
     env: Env,
     agent: Agent,
     buffer: ReplayBuffer,
-    steps_per_chunk: int,
+    periods_per_chunk: int,
     updates_per_step: int,
     num_lanes: int = 1,
     memory_size_of: Callable[[PyTree], chex.Array | None] = lambda hparams: None,
@@ -348,6 +348,6 @@ def make_jax_env_loop(
         num_lanes=num_lanes,
         steps_per_period=1,
         updates_per_period=updates_per_step,
-        periods_per_chunk=steps_per_chunk,
+        periods_per_chunk=periods_per_chunk,
     )
     return make_loop(jax_env_side(env), agent, laned_uniform(buffer), spec, memory_size_of)

@@ -4,7 +4,7 @@
 set -euo pipefail
 out=${1:?usage: reference_runs.sh OUT_DIR}
 py=${PYTHON:-.venv/bin/python}
-ddpg=(--physics euler-4iter --num-envs 2 --steps-per-chunk 10 --total-steps 100
+ddpg=(--physics euler-4iter --num-envs 2 --periods-per-chunk 10 --total-steps 100
       --learning-starts 40 --batch-size 32 --memory-size 1000 --eval-episodes 2
       --checkpoint-every 2 --actor-hidden 32 --critic-hidden 32)
 dqn=(--algo dqn --env breakout --num-envs 2 --train-frequency 2 --periods-per-chunk 4

@@ -12,6 +12,8 @@ from jaxrl_hb.cli import parse_args
 from jaxrl_hb.config import lanes, validate, validate_sweep
 from jaxrl_hb.experiment import (
     BUDGETS,
+    RECORD_FILES,
+    beside_paper,
     budget_table,
     finished,
     load_spec,
@@ -80,8 +82,16 @@ def test_smoke_budget_writes_figures_and_summary(folder, tmp_path, capsys):
     spec, figures, run = load_spec(folder), tmp_path / "figures", tmp_path / "run"
     code = main(folder, ["--out", str(run), "--figures-dir", str(figures)])
     assert code == 0
-    figure_names = ["smoke_curves.png", "smoke_return.png", "smoke_summary.csv"]
+    figure_names = ["smoke_curves.png", "smoke_return.png", "smoke_run", "smoke_summary.csv"]
     assert sorted(os.listdir(figures)) == figure_names
+    # The run's record (no checkpoints) is kept with the figures, equal to the run's files.
+    record = figures / "smoke_run"
+    assert sorted(os.listdir(record)) == sorted(RECORD_FILES)
+    for name in RECORD_FILES:
+        assert (record / name).read_bytes() == (run / name).read_bytes()
+    # ...and redraws beside the paper from the record alone.
+    drawn = beside_paper(folder, "smoke", str(record), str(tmp_path / "paper.png"))
+    assert open(drawn, "rb").read(8) == b"\x89PNG\r\n\x1a\n"
     for png in ("smoke_curves.png", "smoke_return.png"):
         assert (figures / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # One summary row per swept value, each the mean of its seeds' final greedy returns.
@@ -112,7 +122,7 @@ def test_smoke_budget_writes_figures_and_summary(folder, tmp_path, capsys):
         assert f"python -m jaxrl_hb.run --resume {run}" in out and "has finished" in out
         assert (run / "metrics.jsonl").read_text() == before  # finished: nothing retrained
         assert (run / "eval.json").stat().st_mtime_ns == evaluated  # nor evaluated again
-        assert sorted(os.listdir(figures)) == sorted(figure_names)  # figures copied again
+        assert sorted(os.listdir(figures)) == figure_names  # figures copied again
 
 
 def test_a_changed_experiment_is_not_resumed(tmp_path):
@@ -144,6 +154,21 @@ def test_only_a_run_evaluated_at_its_total_steps_counts_as_finished(tmp_path):
     for steps, done in [(config.total_steps - 1, False), (config.total_steps, True)]:
         (run / "eval.json").write_text(json.dumps({"env_steps": steps}))
         assert finished(str(run)) == done
+
+
+def test_paper_marks_follow_the_sweep_position_at_every_budget():
+    """The paper's levels go to the groups at the same sweep position, whatever the values
+    at that budget (memory sizes are rescaled); groups of other values get none."""
+    from jaxrl_hb.aggregate import Group
+    from jaxrl_hb.experiment import paper_marks
+
+    spec = load_spec(os.path.join(ROOT, "dqn_gamma"))
+    groups = [Group({"gamma": g}, (i,), (0,)) for i, g in enumerate([0.8, 0.99, 0.5])]
+    assert paper_marks(spec, "long", groups) == [(1, 2.0, "paper: 2 at gamma=0.99")]
+    baseline = load_spec(os.path.join(ROOT, "dqn_baseline"))
+    assert paper_marks(baseline, "long", [Group({}, (0, 1), (0, 1))]) == [(0, 2.0, "paper: 2")]
+    memory = load_spec(os.path.join(ROOT, "dqn_memory"))
+    assert paper_marks(memory, "long", [Group({"memory_size": 100000}, (0,), (0,))]) == []
 
 
 def test_unknown_budget_is_refused(capsys):

@@ -35,7 +35,7 @@ def test_run_chunk_traces_once_across_chunks():
 
 
 def test_chunk_metrics_count_steps_episodes_and_updates():
-    _, _, trainer = probe_trainer(num_envs=4, steps_per_chunk=25, updates_per_step=4)
+    _, _, trainer = probe_trainer(num_envs=4, periods_per_chunk=25, updates_per_step=4)
     _, history = _run(trainer, probe_hparams(learning_starts=64), seed=0, chunks=2)
     first, second = history
     assert int(first.env_steps) == 100 and int(second.env_steps) == 200

@@ -15,6 +15,11 @@ NOTEBOOK = os.path.join(os.path.dirname(__file__), "..", "notebooks", "explore.i
 def test_explore_notebook_runs_on_a_sweep(sweep_and_single, tmp_path, monkeypatch):
     sweep, _ = sweep_and_single
     monkeypatch.setenv("JAXRL_HB_RUN_DIR", str(sweep))
+    # The experiment section redraws the same sweep as a run of ddpg_memory (it has no
+    # number from the paper to mark, so only its claim is the caption).
+    monkeypatch.setenv("JAXRL_HB_EXPERIMENT", "ddpg_memory")
+    monkeypatch.setenv("JAXRL_HB_BUDGET", "smoke")
+    monkeypatch.setenv("JAXRL_HB_EXPERIMENT_RUN", str(sweep))
     notebook = nbformat.read(NOTEBOOK, as_version=4)
     NotebookClient(
         notebook,
@@ -27,6 +32,7 @@ def test_explore_notebook_runs_on_a_sweep(sweep_and_single, tmp_path, monkeypatc
     assert "ddpg on hopper, preset default: 8 lane(s), 40 records, last env step 100" in text
     assert "gamma  memory_size  n_seeds" in text  # the sweep's summary table
     images = [o for o in outputs if "image/png" in o.get("data", {})]
-    assert len(images) == 2 + 2 + 1  # run curves, aggregate figures, rollout frames
+    # run curves, aggregate figures, the experiment beside the paper, rollout frames
+    assert len(images) == 2 + 2 + 1 + 1
     assert (sweep / "evaluations" / "step_100" / "lane0.mp4").exists()
     assert (sweep / "evaluations" / "step_100" / "frames.png").exists()

@@ -169,3 +169,20 @@ def test_host_bridge_takes_step_shapes_from_the_env():
     assert out.obs.shape == (2, 3) and out.obs.dtype == jnp.float32
     np.testing.assert_array_equal(out.obs, [[1, 1, 1], [0, 0, 0]])
     np.testing.assert_array_equal(out.reward, [1.0, 1.0])
+
+
+def test_one_chunk_length_name_and_older_config_files_still_load():
+    """Both algorithms count a chunk in periods (`periods_per_chunk`); a config.json from
+    before the rename (DDPG's `steps_per_chunk`) loads with its value under the new name,
+    and in another algorithm's record the old field (an unused default) is dropped."""
+    from jaxrl_hb.config import from_json_dict, to_json_dict
+
+    ddpg = from_preset("default", algo="ddpg", periods_per_chunk=40)
+    dqn = from_preset("default", algo="dqn")
+    assert (ddpg.env_steps_per_chunk, dqn.periods_per_chunk) == (40 * ddpg.num_envs, 8)
+    old_ddpg = to_json_dict(ddpg) | {"steps_per_chunk": 40, "periods_per_chunk": 8}
+    assert from_json_dict(old_ddpg) == ddpg
+    old_dqn = to_json_dict(dqn) | {"steps_per_chunk": 250}
+    assert from_json_dict(old_dqn) == dqn
+    with pytest.raises(SystemExit):  # the old flag is gone from the CLI
+        main(["--steps-per-chunk", "10", "--total-steps", "100"])

@@ -61,6 +61,8 @@ class Algorithm(NamedTuple):
     # (preset, env steps) -> what a healthy run of that preset scores there, measured
     # (BENCHMARKS.md): printed at the end of a run with exactly those settings.
     expected_returns: dict = {}
+    # {old field name: new name} for config.json files written before a rename.
+    renamed_fields: dict = {}
 
 
 def algorithm_from(name: str, env: str, config, recipe) -> Algorithm:
@@ -81,4 +83,5 @@ def algorithm_from(name: str, env: str, config, recipe) -> Algorithm:
         env_nbytes=recipe.env_nbytes,
         memory_settings=recipe.memory_settings,
         expected_returns=getattr(config, "EXPECTED_RETURNS", {}),
+        renamed_fields=getattr(config, "RENAMED_FIELDS", {}),
     )

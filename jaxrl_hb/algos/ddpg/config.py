@@ -41,7 +41,6 @@ class DDPGSettings:
     )
     adam_beta1: float = setting(0.9, "Adam's first-moment decay, in [0, 1) (CrossQ: 0.5)")
     physics: str = setting("rk4-4iter", "MJX solver settings: v5 | rk4-4iter | euler-4iter")
-    steps_per_chunk: int = setting(250, "vector env steps per jitted chunk (host logs between)")
 
     @property
     def updates_per_step(self) -> int:
@@ -99,19 +98,20 @@ EXPECTED_RETURNS = {
 
 # The names the registry reads (algos.base.algorithm_from).
 Settings, HParams = DDPGSettings, DDPGHParams
+# Fields of older config.json files under their new names: a DDPG chunk's length was
+# `steps_per_chunk` (vector steps) before both algorithms counted it in periods.
+RENAMED_FIELDS = {"steps_per_chunk": "periods_per_chunk"}
 to_hparams = functools.partial(hparams_from, DDPGHParams)
 
 
 def env_steps_per_chunk(config) -> int:
-    return config.steps_per_chunk * config.num_envs
+    return config.periods_per_chunk * config.num_envs  # a period is one vector step
 
 
 def validate(config) -> None:
     """Raise ConfigError naming the first bad DDPG field."""
     if config.physics not in PHYSICS:
         reject(config, "physics", f"one of {sorted(PHYSICS)}")
-    if config.steps_per_chunk < 1:
-        reject(config, "steps_per_chunk", "a positive integer")
     if not 0.0 < config.tau <= 1.0:
         reject(config, "tau", "in (0, 1]")
     for name in ("actor_lr", "critic_lr"):

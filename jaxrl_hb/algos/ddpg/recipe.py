@@ -158,7 +158,7 @@ def build(config, num_lanes: int = 1) -> Components:
         env,
         agent,
         buffer,
-        config.steps_per_chunk,
+        config.periods_per_chunk,
         config.updates_per_step,
         num_lanes,
         memory_size_of=lambda hparams: hparams.memory_size,  # per-lane ring size

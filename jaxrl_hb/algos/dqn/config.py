@@ -38,7 +38,6 @@ class DQNSettings:
     train_frequency: int = setting(4, "env steps (summed over envs) per gradient update")
     eval_epsilon: float = setting(0.01, "epsilon of evaluation games (stops a no-FIRE stall)")
     eval_max_steps: int = setting(27_000, "cap on agent steps per evaluation game")
-    periods_per_chunk: int = setting(8, "train periods (env steps + 1 update) per chunk")
     chunk_unroll: int = setting(0, "periods unrolled in the chunk's scan (0: auto per backend)")
     lane_batching: str = setting(
         "auto", "sweeps: lanes as one vmap or unrolled per lane (auto | vmap | unroll)"
@@ -64,6 +63,7 @@ _SHARED = dict(
     eval_every=0,
     checkpoint_every=200,
     fire_on_life_loss=True,
+    periods_per_chunk=8,
 )
 PRESETS = {
     # Tuned for a CPU budget of ~1M agent steps (README): Adam 1e-4, double DQN, a short
@@ -134,7 +134,7 @@ def validate(config) -> None:
         reject(config, "lr", "> 0")
     if config.explore_steps < 0:
         reject(config, "explore_steps", ">= 0")
-    for name in ("target_update_every", "train_frequency", "eval_max_steps", "periods_per_chunk"):
+    for name in ("target_update_every", "train_frequency", "eval_max_steps"):
         if getattr(config, name) < 1:
             reject(config, name, "a positive integer")
     if config.chunk_unroll < 0:

@@ -78,7 +78,8 @@ def run_argv(spec: dict, budget: str, out: str) -> list[str]:
 
 
 def resumable(out: str, argv: list[str]) -> bool:
-    """Whether `out` holds a checkpointed run of exactly the config `argv` asks for.
+    """Whether `out` holds a checkpointed run of exactly the config `argv` asks for
+    (wherever it was first written).
 
     A run directory of other settings is not resumed: `jaxrl_hb.run` then refuses to
     overwrite it and names --force, so a changed experiment.json never continues old data.
@@ -93,7 +94,10 @@ def resumable(out: str, argv: list[str]) -> bool:
         return False
     wanted, _, _ = cli.parse_args(argv)
     saved = rundir.load_config(out, "out")
-    return dataclasses.replace(saved, force=False) == dataclasses.replace(wanted, force=False)
+    # Where the run was written does not change what it learned: a run directory moved
+    # or linked into place (e.g. a learning benchmark's run of the same settings) counts.
+    same = dict(force=False, out=out)
+    return dataclasses.replace(saved, **same) == dataclasses.replace(wanted, **same)
 
 
 def finished(out: str) -> bool:

@@ -140,6 +140,10 @@ def test_a_changed_experiment_is_not_resumed(tmp_path):
     other = run_argv(spec, "smoke", str(run)) + ["--tau", "0.5"]
     assert not resumable(str(run), other)
     assert not resumable(str(tmp_path / "missing"), argv)
+    # Moved (or linked) elsewhere, the same run still counts: `out` is where, not what.
+    moved = tmp_path / "moved"
+    shutil.move(str(run), str(moved))
+    assert resumable(str(moved), run_argv(spec, "smoke", str(moved)))
 
 
 def test_only_a_run_evaluated_at_its_total_steps_counts_as_finished(tmp_path):

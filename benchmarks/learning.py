@@ -143,7 +143,10 @@ def plot_learning(algo: str, name: str, curves: dict, mean: list[dict]) -> str:
             label=f"jaxrl_hb {name}: mean of {len(curves)} seeds, 95% CI",
         )
     last_step = max((p["env_step"] for p in mean), default=1)
-    for (label, points), color in zip(ANCHORS[algo].items(), ("C3", "C2", "C1"), strict=False):
+    for (label, points), color in zip(ANCHORS[algo].items(), ("C3", "C2", "C1", "C4", "C5")):
+        if len(points) > 1 and len(set(points.values())) == 1:  # a level (a random agent)
+            ax.axhline(next(iter(points.values())), color=color, ls=":", label=label, alpha=0.8)
+            continue
         # The anchors up to 300k (this benchmark's first target), and 1M once a run is long.
         xs = [s for s in sorted(points) if s <= max(300_000, 1.05 * last_step)] or sorted(points)
         ys = [points[s] for s in xs]

@@ -7,6 +7,7 @@ a one-element placeholder and rebuilt from the template on restore.
 
 import os
 import shutil
+import time
 
 import jax
 import jax.numpy as jnp
@@ -79,14 +80,30 @@ def restore(manager: ocp.CheckpointManager, like, step: int | None = None):
     return from_storable(stored, like)
 
 
-def remove_partial(directory: str) -> list[str]:
-    """Delete the `*-tmp` folders of saves that never committed; return their names."""
+def partial_saves(directory: str) -> list[str]:
+    """The `*-tmp` folders of saves that never committed."""
     if not os.path.isdir(directory):
         return []
-    partial = [name for name in os.listdir(directory) if "tmp" in name and not name.isdigit()]
-    for name in partial:
-        shutil.rmtree(os.path.join(directory, name), ignore_errors=True)
-    return partial
+    return [name for name in os.listdir(directory) if "tmp" in name and not name.isdigit()]
+
+
+def remove_partial(directory: str, settle_seconds: float = 5.0) -> list[str]:
+    """Delete the `*-tmp` folders of saves that never committed; return their names.
+
+    A failed async save can still have writer threads finishing after orbax reported
+    the failure: they may recreate files in the folder being deleted. So this repeats
+    until the folder stays gone for 0.2 s, for up to `settle_seconds`.
+    """
+    removed: list[str] = []
+    deadline = time.monotonic() + settle_seconds
+    while True:
+        partial = partial_saves(directory)
+        for name in partial:
+            shutil.rmtree(os.path.join(directory, name), ignore_errors=True)
+        removed += [name for name in partial if name not in removed]
+        time.sleep(0.2)  # long enough for a late writer to show itself
+        if not partial_saves(directory) or time.monotonic() > deadline:
+            return removed
 
 
 def finished_steps(directory: str) -> list[int]:

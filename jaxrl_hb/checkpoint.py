@@ -96,14 +96,14 @@ def remove_partial(directory: str, settle_seconds: float = 5.0) -> list[str]:
     """
     removed: list[str] = []
     deadline = time.monotonic() + settle_seconds
-    while True:
-        partial = partial_saves(directory)
+    while partial := partial_saves(directory):
         for name in partial:
             shutil.rmtree(os.path.join(directory, name), ignore_errors=True)
         removed += [name for name in partial if name not in removed]
+        if time.monotonic() > deadline:
+            break
         time.sleep(0.2)  # long enough for a late writer to show itself
-        if not partial_saves(directory) or time.monotonic() > deadline:
-            return removed
+    return removed
 
 
 def finished_steps(directory: str) -> list[int]:

@@ -166,14 +166,17 @@ def paper_marks(spec: dict, budget: str, groups) -> list[tuple[int, float, str]]
     returns = spec["paper"]["returns"]
     _, _, sweep, _ = budget_plan(spec, budget)
     name = next(iter(sweep), None)
+    values = sweep[name] if name else [None]  # a run without a sweep: one value, None
     marks = []
     for index, group in enumerate(groups):
-        values = sweep.get(name, [])
-        value = group.values.get(name) if name else None
-        position = 0 if name is None else values.index(value) if value in values else None
-        if position is not None and position < len(returns) and returns[position] is not None:
-            paper_value = f" at {name}={spec['sweep'][name][position]}" if name else ""
-            marks.append((index, returns[position], f"paper: {returns[position]:g}{paper_value}"))
+        value = group.values.get(name)
+        if value not in values:
+            continue
+        position = values.index(value)
+        level = returns[position] if position < len(returns) else None
+        if level is not None:
+            at = f" at {name}={spec['sweep'][name][position]}" if name else ""
+            marks.append((index, level, f"paper: {level:g}{at}"))
     return marks
 
 

@@ -129,10 +129,11 @@ def test_lanes_train_the_same_vmapped_or_unrolled(two_lanes):
     # On CPU "auto" unrolls the lanes (a vmapped conv is a slow grouped conv there); the
     # vmapped program must learn the same thing, to float rounding.
     config, (state, history, _) = two_lanes
-    assert lanes_unrolled(config) == (jax.default_backend() == "cpu")
+    assert lanes_unrolled(config, 2) == (jax.default_backend() == "cpu")
     vmapped_config = dataclasses.replace(config, lane_batching="vmap")
-    assert not lanes_unrolled(vmapped_config)
-    assert lanes_unrolled(dataclasses.replace(config, lane_batching="unroll"))
+    assert not lanes_unrolled(vmapped_config, 2)
+    assert lanes_unrolled(vmapped_config, 1)  # a single lane is never vmapped
+    assert lanes_unrolled(dataclasses.replace(config, lane_batching="unroll"), 2)
     vmapped, vmapped_history, _ = _train(vmapped_config, lanes(vmapped_config), chunks=5)
     for a, b in zip(jax.tree.leaves(state.agent.params), jax.tree.leaves(vmapped.agent.params)):
         np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-6)

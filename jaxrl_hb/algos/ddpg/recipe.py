@@ -11,12 +11,7 @@ from jaxrl_hb.agent import Agent
 from jaxrl_hb.algos.base import Policy, Runtime
 from jaxrl_hb.algos.ddpg.agent import make_ddpg
 from jaxrl_hb.algos.ddpg.config import env_steps_per_chunk, to_hparams
-from jaxrl_hb.buffers import (
-    ReplayBuffer,
-    buffer_nbytes,
-    example_transition,
-    make_uniform_buffer,
-)
+from jaxrl_hb.buffers import ReplayBuffer, buffer_nbytes, example_transition, make_uniform_buffer
 from jaxrl_hb.envs.hopper import HopperMJX
 from jaxrl_hb.loop import Loop, make_jax_env_loop
 from jaxrl_hb.rollout import make_evaluate

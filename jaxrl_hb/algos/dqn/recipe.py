@@ -49,12 +49,14 @@ def chunk_unroll(config) -> int:
     return config.periods_per_chunk if jax.default_backend() == "cpu" else 1
 
 
-def lanes_unrolled(config) -> bool:
+def lanes_unrolled(config, num_lanes: int) -> bool:
     """Whether each lane's act and update is its own computation instead of one vmap: on
     CPU, where a vmapped convolution becomes a grouped convolution and a 6-lane sweep
     trains ~2x slower (benchmarks/lane_batching.py); vmapped on accelerators, which
-    compile one program faster.
+    compile one program faster. A single lane is never vmapped.
     """
+    if num_lanes == 1:
+        return True
     if config.lane_batching != "auto":
         return config.lane_batching == "unroll"
     return jax.default_backend() == "cpu"
@@ -119,7 +121,7 @@ def make_breakout_loop(config, host, agent, buffer, num_lanes: int):
         periods_per_chunk=config.periods_per_chunk,
         unroll=chunk_unroll(config),
         unroll_updates=True,  # no loop around the convolutions (see chunk_unroll)
-        unroll_lanes=lanes_unrolled(config) or num_lanes == 1,
+        unroll_lanes=lanes_unrolled(config, num_lanes),
         defer_writes=True,  # a per-step write copies the whole ring on CPU (loop.py)
         key_layout="chained",
     )
@@ -174,7 +176,7 @@ def build_runtime(config, lanes: list, host_factory=None) -> Runtime:
         f"(unroll {chunk_unroll(config)})"
     )
     if num_lanes > 1:
-        description += ", lanes " + ("unrolled" if lanes_unrolled(config) else "vmapped")
+        description += ", lanes " + ("unrolled" if lanes_unrolled(config, num_lanes) else "vmapped")
     return Runtime(init, run_chunk, policy, reattach, host.close, description)
 
 
@@ -203,7 +205,6 @@ def make_eval_actions(agent, config):
     the agent's own epsilon-greedy `act`, with epsilon held at `eval_epsilon`."""
     eps = config.eval_epsilon
     eval_hparams = to_hparams(dataclasses.replace(config, epsilon_start=eps, epsilon_end=eps))
-    unrolled = lanes_unrolled(config)
 
     @jax.jit
     def actions(agent_state, obs, keys, step):
@@ -213,9 +214,8 @@ def make_eval_actions(agent, config):
             return agent.act(state, lane_obs, key, eval_hparams, 0)
 
         num_lanes = obs.shape[0]
-        return lane_map(one_lane, num_lanes, unrolled or num_lanes == 1)(
-            agent_state, obs, step_keys
-        )
+        unrolled = lanes_unrolled(config, num_lanes)
+        return lane_map(one_lane, num_lanes, unrolled)(agent_state, obs, step_keys)
 
     return actions
 

@@ -26,7 +26,7 @@ import numpy as np
 
 from jaxrl_hb import rundir
 from jaxrl_hb.config import SWEEPABLE, ConfigError
-from jaxrl_hb.metrics import PLOTTED_METRICS, lanes_of, read_metrics
+from jaxrl_hb.metrics import PLOTTED_METRICS, lanes_of, read_metrics, stored_path
 from jaxrl_hb.plots import plt, series
 
 SUMMARY_FILE = "summary.csv"
@@ -324,7 +324,7 @@ def return_curves(run_dir: str) -> dict:
     """A run directory's groups and their return curves, as `aggregate_run` draws them:
     {"config" (None without config.json), "records", "by_lane", "groups", "curves" (one
     (label, curve or None) per group), "return_key", "unit"}."""
-    metrics_path = os.path.join(run_dir, rundir.METRICS_FILE)
+    metrics_path = stored_path(os.path.join(run_dir, rundir.METRICS_FILE))
     if not os.path.isdir(run_dir):
         raise ConfigError(f"run dir {run_dir!r} is not a directory")
     if not os.path.isfile(metrics_path):

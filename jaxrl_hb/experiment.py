@@ -30,7 +30,8 @@ BUDGETS = ("smoke", "cpu", "long", "paper")
 SPEC_FILE = "experiment.json"
 FIGURES = {"aggregate_return.png": "return.png", "aggregate_loss.png": "curves.png"}
 # What of a finished run is kept next to the experiment (no checkpoints): enough to
-# redraw its figures and summary (`beside_paper`, the notebook).
+# redraw its figures and summary (`beside_paper`, the notebook). The metrics are kept
+# gzipped (metrics.jsonl.gz), the rest as they are.
 RECORD_FILES = ("config.json", "metrics.jsonl", "eval.json", "summary.csv")
 
 
@@ -153,11 +154,20 @@ def record_dir(figures_dir: str, budget: str) -> str:
 
 
 def keep_record(out: str, dest: str) -> None:
-    """Copy the run's RECORD_FILES (those it has) from `out` into `dest`."""
+    """Copy the run's RECORD_FILES (those it has) from `out` into `dest`, its metrics
+    gzipped."""
+    from jaxrl_hb import rundir
+    from jaxrl_hb.metrics import compress_copy
+
     os.makedirs(dest, exist_ok=True)
     for name in RECORD_FILES:
-        if os.path.isfile(os.path.join(out, name)):
-            shutil.copy(os.path.join(out, name), os.path.join(dest, name))
+        source = os.path.join(out, name)
+        if not os.path.isfile(source):
+            continue
+        if name == rundir.METRICS_FILE:
+            compress_copy(source, os.path.join(dest, name))
+        else:
+            shutil.copy(source, os.path.join(dest, name))
 
 
 def paper_marks(spec: dict, budget: str, groups) -> list[tuple[int, float, str]]:

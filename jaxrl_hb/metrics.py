@@ -7,8 +7,11 @@ periodic evaluation ran; and in a sweep `lane` plus the lane's seed and swept va
 """
 
 import dataclasses
+import gzip
 import itertools
 import json
+import os
+import shutil
 
 from jaxrl_hb.config import RunConfig
 
@@ -24,15 +27,38 @@ NORMALISED_LOSS = "normalised_loss"
 PLOTTED_METRICS = ("critic_loss", "actor_loss", "loss", NORMALISED_LOSS, "q_mean", "epsilon")
 
 
+# A kept copy of a run's metrics is gzipped (a 100k-step Breakout run logs ~6 MB).
+COMPRESSED = ".gz"
+
+
+def stored_path(path: str) -> str:
+    """`path` (a metrics.jsonl) if it exists, else its gzipped copy if that does, else
+    `path`: where a run's records are, written live or kept compressed."""
+    if not os.path.exists(path) and os.path.exists(path + COMPRESSED):
+        return path + COMPRESSED
+    return path
+
+
+def compress_copy(source: str, dest: str) -> str:
+    """Copy the metrics.jsonl `source` to `dest` + ".gz" (reproducible: no mtime); -> it."""
+    target = dest + COMPRESSED
+    with open(source, "rb") as raw, gzip.GzipFile(target, "wb", mtime=0) as packed:
+        shutil.copyfileobj(raw, packed)
+    return target
+
+
 def read_metrics(path: str) -> list[dict]:
-    """The records of a metrics.jsonl in file order, up to the first line that does not parse,
-    each with its derived `normalised_loss` where it has a TD loss and a mean Q.
+    """The records of a metrics.jsonl (or of its gzipped copy, see `stored_path`) in file
+    order, up to the first line that does not parse, each with its derived
+    `normalised_loss` where it has a TD loss and a mean Q.
 
     A run that is still training (or was killed) can leave a half-written last line; what
     came before it is complete.
     """
+    path = stored_path(path)
     records = []
-    with open(path) as f:
+    opener = gzip.open if path.endswith(COMPRESSED) else open
+    with opener(path, "rt") as f:
         for line in f:
             if not line.strip():
                 continue

@@ -267,6 +267,22 @@ def test_a_half_logged_last_chunk_is_not_forward_filled(tmp_path):
 # -- finals and the summary -----------------------------------------------------------
 
 
+def test_a_gzipped_copy_of_the_metrics_reads_and_aggregates_as_the_original(sweep_dir, tmp_path):
+    """A kept record holds metrics.jsonl.gz only: it reads to the same records, and the
+    directory aggregates to the same summary."""
+    original = sweep_dir / rundir.METRICS_FILE
+    kept = tmp_path / "kept"
+    kept.mkdir()
+    (kept / rundir.CONFIG_FILE).write_bytes((sweep_dir / rundir.CONFIG_FILE).read_bytes())
+    packed = metrics.compress_copy(str(original), str(kept / rundir.METRICS_FILE))
+    assert packed.endswith(".gz") and not (kept / rundir.METRICS_FILE).exists()
+    assert metrics.stored_path(str(kept / rundir.METRICS_FILE)) == packed
+    assert metrics.read_metrics(str(kept / rundir.METRICS_FILE)) == metrics.read_metrics(
+        str(original)
+    )
+    assert aggregate_run(str(kept))["rows"] == aggregate_run(str(sweep_dir))["rows"]
+
+
 def test_normalised_loss_is_the_td_loss_over_the_squared_mean_q(sweep_dir):
     """Derived on reading: loss / q_mean^2 where both are logged and q_mean is not 0."""
     records = metrics.read_metrics(str(sweep_dir / rundir.METRICS_FILE))

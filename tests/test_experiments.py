@@ -2,6 +2,7 @@
 
 import csv
 import glob
+import gzip
 import json
 import os
 import shutil
@@ -84,11 +85,15 @@ def test_smoke_budget_writes_figures_and_summary(folder, tmp_path, capsys):
     assert code == 0
     figure_names = ["smoke_curves.png", "smoke_return.png", "smoke_run", "smoke_summary.csv"]
     assert sorted(os.listdir(figures)) == figure_names
-    # The run's record (no checkpoints) is kept with the figures, equal to the run's files.
+    # The run's record (no checkpoints) is kept with the figures, equal to the run's files
+    # (the metrics gzipped).
     record = figures / "smoke_run"
-    assert sorted(os.listdir(record)) == sorted(RECORD_FILES)
-    for name in RECORD_FILES:
-        assert (record / name).read_bytes() == (run / name).read_bytes()
+    kept = [n + (".gz" if n == "metrics.jsonl" else "") for n in RECORD_FILES]
+    assert sorted(os.listdir(record)) == sorted(kept)
+    for name, stored in zip(RECORD_FILES, kept, strict=True):
+        data = (record / stored).read_bytes()
+        data = gzip.decompress(data) if stored.endswith(".gz") else data
+        assert data == (run / name).read_bytes()
     # ...and redraws beside the paper from the record alone.
     drawn = beside_paper(folder, "smoke", str(record), str(tmp_path / "paper.png"))
     assert open(drawn, "rb").read(8) == b"\x89PNG\r\n\x1a\n"

@@ -2,15 +2,18 @@
 
 An experiment is a sweep (`python -m jaxrl_hb.run` with comma-list flags and `--seeds`)
 at one of four budgets, followed by the sweep's aggregate figures and summary
-(`aggregate.py`), copied next to the experiment as `figures/<budget>_*.png|csv`.
+(`aggregate.py`), copied next to the experiment as `figures/<budget>_*.png|csv`, and the
+verdict on the paper's claim (`verdict.py`) as `figures/<budget>_verdict.md`.
 
 experiment.json holds:
   title, paper_figures   what it reproduces (e.g. "Figs. 4-5")
   algo, preset           the baseline it varies
   sweep                  {"gamma": [0.99, 0.9, 0.8]}: flag name -> values
-  paper                  what the paper reports: "claim" (its words, shortened) and
+  paper                  what the paper reports: "claim" (its words, shortened),
                          "returns" (its reported level per swept value, in the sweep's
-                         order; null where it gives no number)
+                         order; null where it gives no number) and "expects" (the
+                         claim's direction per swept value against the first: "below",
+                         "above", "same" or null; `verdict.py` judges a run by it)
   budgets                {"smoke" | "cpu" | "long" | "paper": {"seeds": n, "flags": {...}}},
                          optionally with its own "sweep" (memory sizes scaled to the budget)
                          and "preset" (cpu and long start from our tuned presets)
@@ -33,6 +36,7 @@ FIGURES = {"aggregate_return.png": "return.png", "aggregate_loss.png": "curves.p
 # redraw its figures and summary (`beside_paper`, the notebook). The metrics are kept
 # gzipped (metrics.jsonl.gz), the rest as they are.
 RECORD_FILES = ("config.json", "metrics.jsonl", "eval.json", "summary.csv")
+VERDICT_FILE = "verdict.md"
 
 
 def load_spec(folder: str) -> dict:
@@ -121,6 +125,7 @@ def run_experiment(folder: str, budget: str, out: str, figures_dir: str, force=F
     """
     from jaxrl_hb import run, rundir
     from jaxrl_hb.aggregate import SUMMARY_FILE
+    from jaxrl_hb.verdict import experiment_verdict
 
     spec = load_spec(folder)
     if budget not in BUDGETS:
@@ -145,6 +150,11 @@ def run_experiment(folder: str, budget: str, out: str, figures_dir: str, force=F
         )
     shutil.copy(os.path.join(out, SUMMARY_FILE), os.path.join(figures_dir, f"{budget}_summary.csv"))
     keep_record(out, record_dir(figures_dir, budget))
+    table = experiment_verdict(folder, budget, out)
+    if table is not None:
+        with open(os.path.join(figures_dir, f"{budget}_{VERDICT_FILE}"), "w") as f:
+            f.write(table + "\n")
+        print(table, flush=True)
     return 0
 
 
@@ -170,20 +180,31 @@ def keep_record(out: str, dest: str) -> None:
             shutil.copy(source, os.path.join(dest, name))
 
 
+def paper_position(spec: dict, budget: str, value) -> int | None:
+    """Which of the paper's swept values (spec["sweep"], the order of paper.returns and
+    paper.expects) the budget's swept `value` stands for: the same value where the
+    budget keeps it (a smoke gamma sweep of 0.99 and 0.8), else the one at the same
+    position (memory sizes scaled to the budget keep the paper's order); None when
+    `value` is not in the budget's sweep."""
+    _, _, sweep, _ = budget_plan(spec, budget)
+    name = next(iter(sweep), None)
+    if name is None:
+        return 0 if value is None else None  # a run without a sweep is the paper's one run
+    if value in spec["sweep"][name]:
+        return spec["sweep"][name].index(value)
+    return sweep[name].index(value) if value in sweep[name] else None
+
+
 def paper_marks(spec: dict, budget: str, groups) -> list[tuple[int, float, str]]:
     """(group index, level, label) for each group whose swept value the paper reports a
-    level for; groups are matched to the paper's values by their position in the sweep."""
+    level for (matched by `paper_position`)."""
     returns = spec["paper"]["returns"]
     _, _, sweep, _ = budget_plan(spec, budget)
     name = next(iter(sweep), None)
-    values = sweep[name] if name else [None]  # a run without a sweep: one value, None
     marks = []
     for index, group in enumerate(groups):
-        value = group.values.get(name)
-        if value not in values:
-            continue
-        position = values.index(value)
-        level = returns[position] if position < len(returns) else None
+        position = paper_position(spec, budget, group.values.get(name))
+        level = returns[position] if position is not None and position < len(returns) else None
         if level is not None:
             at = f" at {name}={spec['sweep'][name][position]}" if name else ""
             marks.append((index, level, f"paper: {level:g}{at}"))

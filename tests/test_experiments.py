@@ -22,6 +22,7 @@ from jaxrl_hb.experiment import (
     resumable,
     run_argv,
 )
+from jaxrl_hb.verdict import experiment_verdict
 
 # Runs the CLI end to end (subprocesses or whole runs): `-m "not slow"` skips it.
 pytestmark = pytest.mark.slow
@@ -84,6 +85,8 @@ def test_smoke_budget_writes_figures_and_summary(folder, tmp_path, capsys):
     code = main(folder, ["--out", str(run), "--figures-dir", str(figures)])
     assert code == 0
     figure_names = ["smoke_curves.png", "smoke_return.png", "smoke_run", "smoke_summary.csv"]
+    if spec["sweep"]:  # the verdict on the paper's claim (none for the unswept baseline)
+        figure_names.append("smoke_verdict.md")
     assert sorted(os.listdir(figures)) == figure_names
     # The run's record (no checkpoints) is kept with the figures, equal to the run's files
     # (the metrics gzipped).
@@ -97,6 +100,11 @@ def test_smoke_budget_writes_figures_and_summary(folder, tmp_path, capsys):
     # ...and redraws beside the paper from the record alone.
     drawn = beside_paper(folder, "smoke", str(record), str(tmp_path / "paper.png"))
     assert open(drawn, "rb").read(8) == b"\x89PNG\r\n\x1a\n"
+    if spec["sweep"]:  # ...and judges the claim again from it, one row per other value
+        verdict = (figures / "smoke_verdict.md").read_text()
+        assert verdict == experiment_verdict(folder, "smoke", str(record)) + "\n"
+        values = next(iter(spec["budgets"]["smoke"].get("sweep", spec["sweep"]).values()))
+        assert verdict.count("| **") == len(values) - 1
     for png in ("smoke_curves.png", "smoke_return.png"):
         assert (figures / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # One summary row per swept value, each the mean of its seeds' final greedy returns.

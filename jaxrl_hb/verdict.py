@@ -9,40 +9,70 @@ to the first, the paper's own baseline value. experiment.json states them as
     "same"              the paper says it does about as well
     null                the paper says nothing about it (and always for the baseline)
 
-For every group (swept value) the evidence is its final greedy return (eval.json after
-training, else the last periodic evaluation) with a 95% percentile bootstrap interval:
-over seeds when the group has two or more, else over the final evaluation's games of its
-one seed. The games interval only measures game-to-game noise of one trained agent, not
-seed-to-seed spread, so the table says which unit it used.
+For every group (swept value) the sample is its final greedy return per seed (eval.json
+after training, else the last periodic evaluation) when it has two or more seeds, else
+the final evaluation's games of its one seed. The games only measure game-to-game noise
+of one trained agent, not seed-to-seed spread, so the table names the unit.
 
-A value *separates* from the baseline when the two intervals are disjoint. Then:
-  expected below/above, observed the same direction -> confirmed
-  expected below/above, observed the other one      -> refuted
-  expected below/above, intervals overlap           -> open (not separated at this budget)
-  expected same, intervals overlap                  -> consistent (no separation; intervals
-                                                        this wide cannot show sameness)
-  expected same, separated                          -> refuted
+A value *separates* from the baseline when the 95% Welch interval of the difference of
+the two means excludes 0 (Student t with Welch-Satterthwaite degrees of freedom). The
+summary's bootstrap intervals are not used for this: over 2 seeds a percentile bootstrap
+is just the range of the two, and two such ranges are disjoint by chance a third of the
+time. A group of one value (one seed, no games) cannot be tested and never separates.
+  expected below/above, separated the same way  -> confirmed
+  expected below/above, separated the other way -> refuted
+  expected below/above, not separated           -> open (not at this budget)
+  expected same, not separated                  -> consistent (intervals this wide cannot
+                                                   show sameness, only fail to refute it)
+  expected same, separated                      -> refuted
 
     python -m jaxrl_hb.verdict experiments/dqn_gamma --budget long
+    python -m jaxrl_hb.verdict experiments/dqn_gamma --budget cpu   # from its summary.csv
 """
 
 import argparse
+import csv
 import math
 import os
 import sys
 
 import numpy as np
+from scipy import stats
 
 from jaxrl_hb.config import ConfigError
 
 DIRECTIONS = ("below", "above", "same")
+CONFIDENCE = 0.95
+# summary.csv's columns that are not swept values (see aggregate.summary_rows).
+SUMMARY_FIXED = ("n_seeds", "final_return_mean", "ci_low", "ci_high", "source")
 EXIT_BAD_INPUT = 2
 
 
+def evidence_of(values: dict, sample, unit: str) -> dict:
+    """{"label", "values", "sample" [n], "unit", "n", "mean", "low", "high"}: the
+    sample's mean and 95% Student t interval (infinite for fewer than 2 values)."""
+    label = ", ".join(f"{name}={value}" for name, value in values.items()) or "run"
+    sample = np.asarray(sample, np.float64)
+    n = sample.size
+    mean = float(sample.mean()) if n else math.nan
+    half = math.inf
+    if n >= 2:
+        half = float(stats.t.ppf((1 + CONFIDENCE) / 2, n - 1) * sample.std(ddof=1) / math.sqrt(n))
+    return {
+        "label": label,
+        "values": values,
+        "sample": sample,
+        "unit": unit,
+        "n": n,
+        "mean": mean,
+        "low": mean - half,
+        "high": mean + half,
+    }
+
+
 def group_evidence(groups, by_lane: dict, eval_data: dict | None) -> list[dict]:
-    """Per group: {"label", "values", "mean", "low", "high", "unit" ("seeds" | "games" |
-    "none"), "n"} for its final greedy return (see the module docstring)."""
-    from jaxrl_hb.aggregate import bootstrap_ci, find_eval_lane, lane_final
+    """`evidence_of` each group's final greedy returns (see the module docstring)."""
+    from jaxrl_hb.aggregate import find_eval_lane, lane_final
 
     evidence = []
     for group in groups:
@@ -53,35 +83,55 @@ def group_evidence(groups, by_lane: dict, eval_data: dict | None) -> list[dict]:
             if not math.isnan(value):
                 finals.append(value)
             games += list((entry or {}).get("returns") or [])
-        if len(finals) >= 2:
-            unit, sample = "seeds", finals
-        elif games:
-            unit, sample = "games", games
+        if len(finals) < 2 and games:
+            evidence.append(evidence_of(group.values, games, "games"))
         else:
-            unit, sample = "none", finals
-        mean, low, high = (
-            (float(x) for x in bootstrap_ci(np.array(sample))) if sample else (math.nan,) * 3
-        )
-        evidence.append(
-            {
-                "label": group.label,
-                "values": group.values,
-                "mean": mean,
-                "low": low,
-                "high": high,
-                "unit": unit,
-                "n": len(sample),
-            }
-        )
+            evidence.append(evidence_of(group.values, finals, "seeds"))
     return evidence
 
 
-def observed(value: dict, baseline: dict) -> str:
-    """ "below" / "above" when value's interval lies wholly under / over the baseline's,
-    else "overlaps"."""
-    if value["high"] < baseline["low"]:
+def _number(text: str):
+    """A swept value read back from summary.csv: an int where it is one (memory sizes)."""
+    value = float(text)
+    return int(value) if value.is_integer() else value
+
+
+def summary_evidence(path: str) -> list[dict]:
+    """`group_evidence` from a summary.csv (`aggregate.summary_rows`: each row's swept
+    values and final return per seed), for budgets whose run was not kept."""
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    evidence = []
+    for row in rows:
+        seeds = [k for k in row if k.startswith("final_seed") and row[k] != ""]
+        swept = [k for k in row if k not in SUMMARY_FIXED and not k.startswith("final_seed")]
+        values = {k: _number(row[k]) for k in swept}
+        evidence.append(evidence_of(values, [float(row[k]) for k in seeds], "seeds"))
+    return evidence
+
+
+def difference(value: dict, baseline: dict) -> tuple[float, float, float]:
+    """(mean difference value - baseline, its 95% Welch interval low, high); an infinite
+    interval when either sample has fewer than 2 values."""
+    diff = value["mean"] - baseline["mean"]
+    a, b = value["sample"], baseline["sample"]
+    if a.size < 2 or b.size < 2:
+        return diff, -math.inf, math.inf
+    va, vb = a.var(ddof=1) / a.size, b.var(ddof=1) / b.size
+    se = math.sqrt(va + vb)
+    if se == 0.0:  # both samples constant: the difference is exact
+        return diff, diff, diff
+    df = (va + vb) ** 2 / (va**2 / (a.size - 1) + vb**2 / (b.size - 1))
+    half = float(stats.t.ppf((1 + CONFIDENCE) / 2, df) * se)
+    return diff, diff - half, diff + half
+
+
+def observed(low: float, high: float) -> str:
+    """ "below" / "above" when the difference's interval [low, high] lies wholly under /
+    over 0, else "overlaps"."""
+    if high < 0:
         return "below"
-    if value["low"] > baseline["high"]:
+    if low > 0:
         return "above"
     return "overlaps"
 
@@ -98,48 +148,80 @@ def judge(expected: str | None, seen: str) -> str:
 
 
 def verdict_rows(evidence: list[dict], expects: list) -> list[dict]:
-    """One row per non-baseline group: its evidence, what the paper expects, what was seen
-    and the verdict. evidence[0] is the baseline; expects is in the same order."""
+    """One row per non-baseline group: its evidence, its difference from the baseline
+    with the interval, what the paper expects, what was seen and the verdict.
+    evidence[0] is the baseline; expects is in the same order."""
     if len(expects) != len(evidence):
         raise ValueError(f"{len(expects)} expectations for {len(evidence)} groups")
     baseline = evidence[0]
     rows = []
     for value, expected in zip(evidence[1:], expects[1:]):
-        seen = observed(value, baseline)
-        rows.append({**value, "expected": expected, "seen": seen, "verdict": judge(expected, seen)})
+        diff, low, high = difference(value, baseline)
+        seen = observed(low, high)
+        rows.append(
+            {
+                **value,
+                "diff": diff,
+                "diff_low": low,
+                "diff_high": high,
+                "expected": expected,
+                "seen": seen,
+                "verdict": judge(expected, seen),
+            }
+        )
     return rows
 
 
-def _interval(row: dict) -> str:
-    return f"{row['mean']:.1f} ({row['low']:.1f}-{row['high']:.1f}, {row['n']} {row['unit']})"
+def _interval(mean: float, low: float, high: float) -> str:
+    if math.isinf(low) or math.isinf(high):
+        return f"{mean:.1f} (no interval: 1 value)"
+    return f"{mean:.1f} ({low:.1f} to {high:.1f})"
 
 
 def format_verdict(evidence: list[dict], rows: list[dict], claim: str) -> str:
-    """A Markdown table: the baseline's evidence, then each value's and its verdict."""
+    """A Markdown table: the baseline's evidence, then each value's, its difference from
+    the baseline and its verdict."""
+    base = evidence[0]
     lines = [
         f"The paper: {claim}.",
         "",
-        "| swept value | final greedy return (95% CI, unit) | the paper expects | seen | verdict |",
-        "|---|---|---|---|---|",
-        f"| {evidence[0]['label']} (baseline) | {_interval(evidence[0])} | | | |",
+        "| swept value | final greedy return (95% t interval) | sample | difference from "
+        "the baseline (95% Welch interval) | the paper expects | seen | verdict |",
+        "|---|---|---|---|---|---|---|",
+        f"| {base['label']} (baseline) | {_interval(base['mean'], base['low'], base['high'])} "
+        f"| {base['n']} {base['unit']} | | | | |",
     ]
     for row in rows:
-        expected = row["expected"] or "no claim"
         lines.append(
-            f"| {row['label']} | {_interval(row)} | {expected} | {row['seen']} | "
-            f"**{row['verdict']}** |"
+            f"| {row['label']} | {_interval(row['mean'], row['low'], row['high'])} | "
+            f"{row['n']} {row['unit']} | "
+            f"{_interval(row['diff'], row['diff_low'], row['diff_high'])} | "
+            f"{row['expected'] or 'no claim'} | {row['seen']} | **{row['verdict']}** |"
         )
     return "\n".join(lines)
 
 
-def experiment_verdict(folder: str, budget: str, run_dir: str) -> str | None:
-    """The verdict table of the experiment in `folder` at `budget` from a run (or kept
-    record) in run_dir; None for an experiment without a sweep (nothing to compare).
+def source_evidence(source: str) -> list[dict]:
+    """The groups' evidence from a run directory (or a kept record) or a summary.csv."""
+    from jaxrl_hb.aggregate import read_eval, return_curves
+
+    if source.endswith(".csv"):
+        if not os.path.isfile(source):
+            raise ConfigError(f"summary {source!r} does not exist")
+        return summary_evidence(source)
+    run = return_curves(source)
+    eval_data, _ = read_eval(source, run["records"])
+    return group_evidence(run["groups"], run["by_lane"], eval_data)
+
+
+def experiment_verdict(folder: str, budget: str, source: str) -> str | None:
+    """The verdict table of the experiment in `folder` at `budget` from `source` (a run
+    directory, a kept record or a summary.csv); None for an experiment without a sweep
+    (nothing to compare).
 
     Groups are put in the paper's order (`experiment.paper_position`), so the baseline is
     the paper's first value and each group meets its own entry of paper.expects.
     """
-    from jaxrl_hb.aggregate import read_eval, return_curves
     from jaxrl_hb.experiment import budget_plan, load_spec, paper_position
 
     spec = load_spec(folder)
@@ -158,9 +240,7 @@ def experiment_verdict(folder: str, budget: str, run_dir: str) -> str | None:
         raise ConfigError(
             f"paper.expects={bad[0]!r} is invalid: must be one of {list(DIRECTIONS)} or null"
         )
-    run = return_curves(run_dir)
-    eval_data, _ = read_eval(run_dir, run["records"])
-    evidence = group_evidence(run["groups"], run["by_lane"], eval_data)
+    evidence = source_evidence(source)
     positions = [paper_position(spec, budget, e["values"].get(name)) for e in evidence]
     if None in positions:
         value = evidence[positions.index(None)]["values"].get(name)
@@ -182,12 +262,17 @@ def main(argv=None) -> int:
     parser.add_argument("folder", help="experiment folder, e.g. experiments/dqn_gamma")
     parser.add_argument("--budget", choices=BUDGETS, default="long")
     parser.add_argument(
-        "--run-dir", help="run directory (default: the kept record, figures/<budget>_run)"
+        "--source",
+        help="a run directory or a summary.csv (default: the kept record, "
+        "figures/<budget>_run, or where there is none figures/<budget>_summary.csv)",
     )
     args = parser.parse_args(argv)
-    run_dir = args.run_dir or record_dir(os.path.join(args.folder, "figures"), args.budget)
+    figures = os.path.join(args.folder, "figures")
+    source = args.source or record_dir(figures, args.budget)
+    if args.source is None and not os.path.isdir(source):
+        source = os.path.join(figures, f"{args.budget}_summary.csv")
     try:
-        table = experiment_verdict(args.folder, args.budget, run_dir)
+        table = experiment_verdict(args.folder, args.budget, source)
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -1,23 +1,53 @@
 """verdict.py: each swept value's final return against the baseline's, and the claim's verdict."""
 
 import json
+import math
 import os
 
 import pytest
+from scipy import stats
 
 from jaxrl_hb.aggregate import Group
 from jaxrl_hb.config import ConfigError
-from jaxrl_hb.verdict import experiment_verdict, group_evidence, judge, main, observed
-
-BASE = {"low": 10.0, "high": 12.0}
+from jaxrl_hb.verdict import (
+    difference,
+    evidence_of,
+    experiment_verdict,
+    group_evidence,
+    judge,
+    main,
+    observed,
+    summary_evidence,
+)
 
 
 @pytest.mark.parametrize(
     "low, high, seen",
-    [(2.0, 9.9, "below"), (12.1, 20.0, "above"), (9.0, 10.0, "overlaps"), (11.0, 11.5, "overlaps")],
+    [(-9.0, -0.1, "below"), (0.1, 20.0, "above"), (-1.0, 0.0, "overlaps"), (-1.0, 2.0, "overlaps")],
 )
-def test_observed_needs_disjoint_intervals(low, high, seen):
-    assert observed({"low": low, "high": high}, BASE) == seen
+def test_observed_needs_an_interval_of_the_difference_that_excludes_zero(low, high, seen):
+    assert observed(low, high) == seen
+
+
+def test_difference_is_welchs_interval():
+    value = evidence_of({"gamma": 0.9}, [1.0, 2.0, 3.0], "seeds")
+    baseline = evidence_of({"gamma": 0.99}, [4.0, 6.0, 8.0, 5.0], "seeds")
+    diff, low, high = difference(value, baseline)
+    reference = stats.ttest_ind(value["sample"], baseline["sample"], equal_var=False)
+    assert diff == pytest.approx(2.0 - 5.75)
+    assert (low, high) == pytest.approx(tuple(reference.confidence_interval(0.95)))
+    # One value has no spread to test with: never separated.
+    single = evidence_of({"gamma": 0.8}, [100.0], "seeds")
+    assert (single["low"], single["high"]) == (-math.inf, math.inf)
+    assert difference(single, baseline)[1:] == (-math.inf, math.inf)
+    # Constant samples: the difference is exact.
+    assert difference(
+        evidence_of({}, [2.0, 2.0], "seeds"), evidence_of({}, [1.0, 1.0], "seeds")
+    ) == (
+        1.0,
+        1.0,
+        1.0,
+    )
 
 
 @pytest.mark.parametrize(
@@ -51,10 +81,22 @@ def test_evidence_uses_seeds_when_there_are_two_else_the_games():
     eval_data = {"lanes": [{"seed": 0, "gamma": 0.9, "return_mean": 4.0, "returns": games}]}
     two, one = group_evidence(groups, by_lane, eval_data)
     # No eval.json entry for 0.99: its seeds' last periodic evaluations, 4 and 6.
-    assert (two["unit"], two["n"], two["mean"]) == ("seeds", 2, 5.0)
-    assert 4.0 <= two["low"] <= 5.0 <= two["high"] <= 6.0
+    assert (two["label"], two["unit"], two["sample"].tolist()) == ("gamma=0.99", "seeds", [4, 6])
+    t_interval = stats.t.interval(0.95, 1, loc=5.0, scale=1.0)  # sd sqrt(2) / sqrt(2)
+    assert (two["low"], two["high"]) == pytest.approx(t_interval)
     assert (one["unit"], one["n"], one["mean"]) == ("games", 4, 4.0)
-    assert 1.0 <= one["low"] < 4.0 < one["high"] <= 10.0
+
+
+def test_summary_evidence_reads_the_seeds_finals(tmp_path):
+    path = tmp_path / "summary.csv"
+    path.write_text(
+        "memory_size,n_seeds,final_return_mean,ci_low,ci_high,source,final_seed0,final_seed1\n"
+        "60000,2,1.5,1.0,2.0,eval.json,1.0,2.0\n"
+        "4000,1,3.0,3.0,3.0,eval.json,3.0,\n"
+    )
+    big, small = summary_evidence(str(path))
+    assert (big["values"], big["sample"].tolist(), big["n"]) == ({"memory_size": 60000}, [1, 2], 2)
+    assert (small["values"], small["sample"].tolist()) == ({"memory_size": 4000}, [3.0])
 
 
 def _experiment(tmp_path, expects):
@@ -96,9 +138,13 @@ def test_verdict_table_orders_groups_as_the_paper_and_judges_each(tmp_path):
     table = experiment_verdict(folder, "long", run)
     lines = table.splitlines()
     assert lines[0] == "The paper: 0.9 and 0.8 fail."
-    assert lines[4].startswith("| gamma=0.99 (n=2 seeds) (baseline) | 10.5 (")
-    assert lines[5].startswith("| gamma=0.9 (n=2 seeds) | 2.5 (") and "**confirmed**" in lines[5]
-    assert lines[6].startswith("| gamma=0.8 (n=2 seeds) | 10.5 (") and "**open**" in lines[6]
+    assert lines[4].startswith("| gamma=0.99 (baseline) | 10.5 (") and "| 2 seeds |" in lines[4]
+    # 0.9 - 0.99 = -8 with Welch's half-width t(0.975, df 2) * 0.707 = 3.04: below.
+    assert lines[5].startswith("| gamma=0.9 | 2.5 (") and "| -8.0 (-11.0 to -5.0) |" in lines[5]
+    assert lines[5].endswith("| below | below | **confirmed** |")
+    assert lines[6].startswith("| gamma=0.8 | 10.5 (") and lines[6].endswith(
+        "| overlaps | **open** |"
+    )
 
 
 def test_verdict_refuses_bad_expectations_and_has_none_without_a_sweep(tmp_path, capsys):
@@ -113,7 +159,7 @@ def test_verdict_refuses_bad_expectations_and_has_none_without_a_sweep(tmp_path,
         experiment_verdict(folder, "long", run)
     spec["paper"]["expects"] = [None, "below", None]
     open(os.path.join(folder, "experiment.json"), "w").write(json.dumps(spec))
-    assert main([folder, "--run-dir", str(tmp_path / "missing")]) == 2
+    assert main([folder, "--source", str(tmp_path / "missing")]) == 2
     assert "missing' is not a directory" in capsys.readouterr().err
     spec["paper"]["expects"], spec["sweep"] = [], {}
     open(os.path.join(folder, "experiment.json"), "w").write(json.dumps(spec))

@@ -125,7 +125,6 @@ def run_experiment(folder: str, budget: str, out: str, figures_dir: str, force=F
     """
     from jaxrl_hb import run, rundir
     from jaxrl_hb.aggregate import SUMMARY_FILE
-    from jaxrl_hb.verdict import experiment_verdict
 
     spec = load_spec(folder)
     if budget not in BUDGETS:
@@ -231,6 +230,44 @@ def beside_paper(folder: str, budget: str, run_dir: str, path: str) -> str:
     )
 
 
+def experiment_verdict(folder: str, budget: str, source: str) -> str | None:
+    """The verdict table of the experiment in `folder` at `budget` from `source` (a run
+    directory, a kept record or a summary.csv); None for an experiment without a sweep
+    (nothing to compare).
+
+    Groups are put in the paper's order (`experiment.paper_position`), so the baseline is
+    the paper's first value and each group meets its own entry of paper.expects.
+    """
+    from jaxrl_hb.verdict import DIRECTIONS, format_verdict, source_evidence, verdict_rows
+
+    spec = load_spec(folder)
+    expects = spec["paper"].get("expects")
+    _, _, sweep, _ = budget_plan(spec, budget)
+    if not sweep or expects is None:
+        return None
+    name = next(iter(sweep))  # experiments sweep one field
+    if len(expects) != len(spec["sweep"][name]):
+        raise ConfigError(
+            f"paper.expects has {len(expects)} entries for {len(spec['sweep'][name])} "
+            f"values of {name}: give one per value, in the sweep's order"
+        )
+    bad = [e for e in expects if e is not None and e not in DIRECTIONS]
+    if bad:
+        raise ConfigError(
+            f"paper.expects={bad[0]!r} is invalid: must be one of {list(DIRECTIONS)} or null"
+        )
+    evidence = source_evidence(source)
+    positions = [paper_position(spec, budget, e["values"].get(name)) for e in evidence]
+    if None in positions:
+        value = evidence[positions.index(None)]["values"].get(name)
+        raise ConfigError(f"the run's {name}={value!r} is not in the {budget} budget's sweep")
+    ordered = sorted(zip(positions, evidence), key=lambda pair: pair[0])
+    if ordered[0][0] != 0:
+        raise ConfigError(f"the run has no lanes of the baseline {name}={spec['sweep'][name][0]}")
+    rows = verdict_rows([e for _, e in ordered], [expects[p] for p, _ in ordered])
+    return format_verdict([e for _, e in ordered], rows, spec["paper"]["claim"])
+
+
 TABLE_HEADER = "| budget | baseline preset | seeds | sweep | flags |"
 
 
@@ -260,6 +297,13 @@ def refresh_readme_table(folder: str) -> bool:
     return True
 
 
+def verdict_source(figures_dir: str, budget: str) -> str:
+    """Where a budget's verdict is read from: its kept record (figures/<budget>_run), or
+    where there is none (budgets run before records were kept) its summary.csv."""
+    record = record_dir(figures_dir, budget)
+    return record if os.path.isdir(record) else os.path.join(figures_dir, f"{budget}_summary.csv")
+
+
 def main(folder: str, argv=None) -> int:
     """The CLI every experiments/<name>/run.py calls with its own folder."""
     name = os.path.basename(os.path.abspath(folder))
@@ -272,10 +316,20 @@ def main(folder: str, argv=None) -> int:
         "--figures-dir", help="where figures go (default: the experiment's figures/)"
     )
     parser.add_argument("--force", action="store_true", help="overwrite an existing run directory")
+    parser.add_argument(
+        "--verdict",
+        action="store_true",
+        help="train nothing: print the verdict on the paper's claim at --budget from the "
+        "kept record in the figures dir (or its summary.csv) and exit",
+    )
     args = parser.parse_args(argv)
     out = args.out or os.path.join("runs", "experiments", f"{name}-{args.budget}")
     figures = args.figures_dir or os.path.join(folder, "figures")
     try:
+        if args.verdict:
+            table = experiment_verdict(folder, args.budget, verdict_source(figures, args.budget))
+            print(table if table is not None else f"{name} sweeps nothing: no verdict to give")
+            return 0
         return run_experiment(folder, args.budget, out, figures, force=args.force)
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)

@@ -26,15 +26,14 @@ time. A group of one value (one seed, no games) cannot be tested and never separ
                                                    show sameness, only fail to refute it)
   expected same, separated                      -> refuted
 
-    python -m jaxrl_hb.verdict experiments/dqn_gamma --budget long
-    python -m jaxrl_hb.verdict experiments/dqn_gamma --budget cpu   # from its summary.csv
+An experiment's verdict (its spec, budget and run put together) is
+`experiment.experiment_verdict`; `python experiments/<name>/run.py --budget B --verdict`
+prints it.
 """
 
-import argparse
 import csv
 import math
 import os
-import sys
 
 import numpy as np
 from scipy import stats
@@ -45,7 +44,6 @@ DIRECTIONS = ("below", "above", "same")
 CONFIDENCE = 0.95
 # summary.csv's columns that are not swept values (see aggregate.summary_rows).
 SUMMARY_FIXED = ("n_seeds", "final_return_mean", "ci_low", "ci_high", "source")
-EXIT_BAD_INPUT = 2
 
 
 def evidence_of(values: dict, sample, unit: str) -> dict:
@@ -212,73 +210,3 @@ def source_evidence(source: str) -> list[dict]:
     run = return_curves(source)
     eval_data, _ = read_eval(source, run["records"])
     return group_evidence(run["groups"], run["by_lane"], eval_data)
-
-
-def experiment_verdict(folder: str, budget: str, source: str) -> str | None:
-    """The verdict table of the experiment in `folder` at `budget` from `source` (a run
-    directory, a kept record or a summary.csv); None for an experiment without a sweep
-    (nothing to compare).
-
-    Groups are put in the paper's order (`experiment.paper_position`), so the baseline is
-    the paper's first value and each group meets its own entry of paper.expects.
-    """
-    from jaxrl_hb.experiment import budget_plan, load_spec, paper_position
-
-    spec = load_spec(folder)
-    expects = spec["paper"].get("expects")
-    _, _, sweep, _ = budget_plan(spec, budget)
-    if not sweep or expects is None:
-        return None
-    name = next(iter(sweep))  # experiments sweep one field
-    if len(expects) != len(spec["sweep"][name]):
-        raise ConfigError(
-            f"paper.expects has {len(expects)} entries for {len(spec['sweep'][name])} "
-            f"values of {name}: give one per value, in the sweep's order"
-        )
-    bad = [e for e in expects if e is not None and e not in DIRECTIONS]
-    if bad:
-        raise ConfigError(
-            f"paper.expects={bad[0]!r} is invalid: must be one of {list(DIRECTIONS)} or null"
-        )
-    evidence = source_evidence(source)
-    positions = [paper_position(spec, budget, e["values"].get(name)) for e in evidence]
-    if None in positions:
-        value = evidence[positions.index(None)]["values"].get(name)
-        raise ConfigError(f"the run's {name}={value!r} is not in the {budget} budget's sweep")
-    ordered = sorted(zip(positions, evidence), key=lambda pair: pair[0])
-    if ordered[0][0] != 0:
-        raise ConfigError(f"the run has no lanes of the baseline {name}={spec['sweep'][name][0]}")
-    rows = verdict_rows([e for _, e in ordered], [expects[p] for p, _ in ordered])
-    return format_verdict([e for _, e in ordered], rows, spec["paper"]["claim"])
-
-
-def main(argv=None) -> int:
-    from jaxrl_hb.experiment import BUDGETS, record_dir
-
-    parser = argparse.ArgumentParser(
-        prog="python -m jaxrl_hb.verdict",
-        description="Judge an experiment's run against the paper's claim (a Markdown table).",
-    )
-    parser.add_argument("folder", help="experiment folder, e.g. experiments/dqn_gamma")
-    parser.add_argument("--budget", choices=BUDGETS, default="long")
-    parser.add_argument(
-        "--source",
-        help="a run directory or a summary.csv (default: the kept record, "
-        "figures/<budget>_run, or where there is none figures/<budget>_summary.csv)",
-    )
-    args = parser.parse_args(argv)
-    figures = os.path.join(args.folder, "figures")
-    source = args.source or record_dir(figures, args.budget)
-    if args.source is None and not os.path.isdir(source):
-        source = os.path.join(figures, f"{args.budget}_summary.csv")
-    try:
-        table = experiment_verdict(args.folder, args.budget, source)
-    except ConfigError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    print(table if table is not None else f"{args.folder} sweeps nothing: no verdict to give")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

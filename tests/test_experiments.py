@@ -16,13 +16,13 @@ from jaxrl_hb.experiment import (
     RECORD_FILES,
     beside_paper,
     budget_table,
+    experiment_verdict,
     finished,
     load_spec,
     main,
     resumable,
     run_argv,
 )
-from jaxrl_hb.verdict import experiment_verdict
 
 # Runs the CLI end to end (subprocesses or whole runs): `-m "not slow"` skips it.
 pytestmark = pytest.mark.slow

@@ -3,19 +3,19 @@
 import json
 import math
 import os
+import shutil
 
 import pytest
 from scipy import stats
 
 from jaxrl_hb.aggregate import Group
 from jaxrl_hb.config import ConfigError
+from jaxrl_hb.experiment import experiment_verdict, main
 from jaxrl_hb.verdict import (
     difference,
     evidence_of,
-    experiment_verdict,
     group_evidence,
     judge,
-    main,
     observed,
     summary_evidence,
 )
@@ -159,8 +159,13 @@ def test_verdict_refuses_bad_expectations_and_has_none_without_a_sweep(tmp_path,
         experiment_verdict(folder, "long", run)
     spec["paper"]["expects"] = [None, "below", None]
     open(os.path.join(folder, "experiment.json"), "w").write(json.dumps(spec))
-    assert main([folder, "--source", str(tmp_path / "missing")]) == 2
-    assert "missing' is not a directory" in capsys.readouterr().err
+    # The CLI reads the kept record, else the summary: with neither, a one-line error.
+    assert main(folder, ["--budget", "long", "--verdict"]) == 2
+    assert "long_summary.csv' does not exist" in capsys.readouterr().err
+    os.makedirs(os.path.join(folder, "figures"))
+    shutil.copytree(run, os.path.join(folder, "figures", "long_run"))
+    assert main(folder, ["--budget", "long", "--verdict"]) == 0
+    assert "| gamma=0.9 | 2.0 (no interval: 1 value) |" in capsys.readouterr().out
     spec["paper"]["expects"], spec["sweep"] = [], {}
     open(os.path.join(folder, "experiment.json"), "w").write(json.dumps(spec))
     assert experiment_verdict(folder, "long", run) is None

@@ -103,6 +103,7 @@ def summarize(algo: str, name: str) -> dict:
         "mean_curve": mean,
         "per_seed": per_seed,
         "anchors": {label: points for label, points in ANCHORS[algo].items()},
+        "final_eval": final_evaluation(directory),
     }
     for seed, v in per_seed.items():
         print(
@@ -114,15 +115,41 @@ def summarize(algo: str, name: str) -> dict:
             f"mean greedy return at {point['env_step']:,}: {point['mean']:.1f} "
             f"(95% CI {point['low']:.1f}-{point['high']:.1f}, {len(curves)} seeds)"
         )
+    final = summary["final_eval"]
+    if final:
+        seeds = ", ".join(f"{v:.1f}" for v in final["per_seed"].values())
+        print(
+            f"final evaluation ({final['episodes']} episodes per seed) at "
+            f"{final['env_step']:,}: {final['mean']:.1f} (per seed: {seeds})"
+        )
     path = os.path.join(RESULTS, f"learning_{algo}_{name}.json")
     with open(path, "w") as f:
         json.dump(summary, f, indent=2)
-    print(f"summary -> {path}\nlearning curve -> {plot_learning(algo, name, curves, mean)}")
+    figure = plot_learning(algo, name, curves, mean, final)
+    print(f"summary -> {path}\nlearning curve -> {figure}")
     return summary
 
 
-def plot_learning(algo: str, name: str, curves: dict, mean: list[dict]) -> str:
-    """Each seed's greedy curve, their mean with a 95% interval, and the anchors."""
+def final_evaluation(directory: str) -> dict | None:
+    """The run's greedy evaluation after training (eval.json): {"env_step", "episodes",
+    "mean" (over seeds), "per_seed" {seed: mean return}}; None before the run has one."""
+    path = os.path.join(directory, "eval.json")
+    if not os.path.isfile(path):
+        return None
+    with open(path) as f:
+        data = json.load(f)
+    lanes = data.get("lanes") or [{"seed": 0, "return_mean": data["return_mean"]}]
+    return {
+        "env_step": data["env_steps"],
+        "episodes": data["episodes"],
+        "mean": data["return_mean"],
+        "per_seed": {lane["seed"]: lane["return_mean"] for lane in lanes},
+    }
+
+
+def plot_learning(algo: str, name: str, curves: dict, mean: list[dict], final=None) -> str:
+    """Each seed's greedy curve, their mean with a 95% interval, the final evaluation
+    (`final_evaluation`: each seed's and their mean) and the anchors."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -142,6 +169,10 @@ def plot_learning(algo: str, name: str, curves: dict, mean: list[dict]) -> str:
             lw=2,
             label=f"jaxrl_hb {name}: mean of {len(curves)} seeds, 95% CI",
         )
+    if final:
+        step, per_seed = final["env_step"], list(final["per_seed"].values())
+        ax.plot([step] * len(per_seed), per_seed, "k.", alpha=0.5)
+        ax.plot([step], [final["mean"]], "kD", label=f"final evaluation at {step:,} (mean, seeds)")
     last_step = max((p["env_step"] for p in mean), default=1)
     for (label, points), color in zip(ANCHORS[algo].items(), ("C3", "C2", "C1", "C4", "C5")):
         if len(points) > 1 and len(set(points.values())) == 1:  # a level (a random agent)

@@ -214,18 +214,24 @@ def find_eval_lane(eval_data: dict | None, lane_values: dict, num_lanes: int) ->
     return entries[0] if num_lanes == 1 and len(entries) == 1 else None
 
 
+def group_finals(group: Group, by_lane: dict, eval_data: dict | None) -> list[tuple]:
+    """(seed, final return, its source, the lane's eval.json entry or None) per lane of
+    the group, in lane order (see `lane_final` and `find_eval_lane`)."""
+    finals = []
+    for lane, seed in zip(group.lanes, group.seeds):
+        entry = find_eval_lane(eval_data, {"seed": seed, **group.values}, len(by_lane))
+        finals.append((seed, *lane_final(by_lane[lane], entry), entry))
+    return finals
+
+
 def summary_rows(groups: list[Group], by_lane: dict, eval_data: dict | None = None) -> list[dict]:
     """One row per group: its swept values, n_seeds, the final return's mean, ci_low,
     ci_high, their source(s) and `final_seed<S>` per seed (see `lane_final`)."""
     rows = []
     for group in groups:
-        finals = {}
-        sources = []
-        for lane, seed in zip(group.lanes, group.seeds):
-            entry = find_eval_lane(eval_data, {"seed": seed, **group.values}, len(by_lane))
-            value, source = lane_final(by_lane[lane], entry)
-            finals[seed] = value
-            sources.append(source)
+        lanes = group_finals(group, by_lane, eval_data)
+        finals = {seed: value for seed, value, _, _ in lanes}
+        sources = [source for _, _, source, _ in lanes]
         known = np.array([v for v in finals.values() if not math.isnan(v)])
         if known.size:
             mean, low, high = (float(x) for x in bootstrap_ci(known))

@@ -51,7 +51,30 @@ def load_spec(folder: str) -> dict:
         raise ConfigError(f"{path}: missing fields {sorted(missing)}")
     if set(spec["budgets"]) != set(BUDGETS):
         raise ConfigError(f"{path}: budgets must be exactly {list(BUDGETS)}")
+    check_expects(spec)
     return spec
+
+
+def check_expects(spec: dict) -> None:
+    """paper.expects, where given, holds one direction (`verdict.DIRECTIONS`) or null per
+    value of the experiment's one swept field; checked on loading, so a bad spec stops
+    before training, not after it when the verdict is drawn."""
+    from jaxrl_hb.verdict import DIRECTIONS
+
+    expects = spec["paper"].get("expects")
+    if expects is None or not spec["sweep"]:
+        return
+    name, values = next(iter(spec["sweep"].items()))  # experiments sweep one field
+    if len(expects) != len(values):
+        raise ConfigError(
+            f"paper.expects has {len(expects)} entries for {len(values)} "
+            f"values of {name}: give one per value, in the sweep's order"
+        )
+    bad = [e for e in expects if e is not None and e not in DIRECTIONS]
+    if bad:
+        raise ConfigError(
+            f"paper.expects={bad[0]!r} is invalid: must be one of {list(DIRECTIONS)} or null"
+        )
 
 
 def budget_plan(spec: dict, budget: str) -> tuple[str, int, dict, dict]:
@@ -238,24 +261,14 @@ def experiment_verdict(folder: str, budget: str, source: str) -> str | None:
     Groups are put in the paper's order (`experiment.paper_position`), so the baseline is
     the paper's first value and each group meets its own entry of paper.expects.
     """
-    from jaxrl_hb.verdict import DIRECTIONS, format_verdict, source_evidence, verdict_rows
+    from jaxrl_hb.verdict import format_verdict, source_evidence, verdict_rows
 
-    spec = load_spec(folder)
+    spec = load_spec(folder)  # checks paper.expects (`check_expects`)
     expects = spec["paper"].get("expects")
     _, _, sweep, _ = budget_plan(spec, budget)
     if not sweep or expects is None:
         return None
     name = next(iter(sweep))  # experiments sweep one field
-    if len(expects) != len(spec["sweep"][name]):
-        raise ConfigError(
-            f"paper.expects has {len(expects)} entries for {len(spec['sweep'][name])} "
-            f"values of {name}: give one per value, in the sweep's order"
-        )
-    bad = [e for e in expects if e is not None and e not in DIRECTIONS]
-    if bad:
-        raise ConfigError(
-            f"paper.expects={bad[0]!r} is invalid: must be one of {list(DIRECTIONS)} or null"
-        )
     evidence = source_evidence(source)
     positions = [paper_position(spec, budget, e["values"].get(name)) for e in evidence]
     if None in positions:

@@ -70,17 +70,13 @@ def evidence_of(values: dict, sample, unit: str) -> dict:
 
 def group_evidence(groups, by_lane: dict, eval_data: dict | None) -> list[dict]:
     """`evidence_of` each group's final greedy returns (see the module docstring)."""
-    from jaxrl_hb.aggregate import find_eval_lane, lane_final
+    from jaxrl_hb.aggregate import group_finals
 
     evidence = []
     for group in groups:
-        finals, games = [], []
-        for lane, seed in zip(group.lanes, group.seeds):
-            entry = find_eval_lane(eval_data, {"seed": seed, **group.values}, len(by_lane))
-            value, _ = lane_final(by_lane[lane], entry)
-            if not math.isnan(value):
-                finals.append(value)
-            games += list((entry or {}).get("returns") or [])
+        lanes = group_finals(group, by_lane, eval_data)
+        finals = [value for _, value, _, _ in lanes if not math.isnan(value)]
+        games = [g for _, _, _, entry in lanes for g in (entry or {}).get("returns") or []]
         if len(finals) < 2 and games:
             evidence.append(evidence_of(group.values, games, "games"))
         else:

@@ -10,7 +10,7 @@ from scipy import stats
 
 from jaxrl_hb.aggregate import Group
 from jaxrl_hb.config import ConfigError
-from jaxrl_hb.experiment import experiment_verdict, main
+from jaxrl_hb.experiment import experiment_verdict, load_spec, main
 from jaxrl_hb.verdict import (
     difference,
     evidence_of,
@@ -151,6 +151,9 @@ def test_verdict_refuses_bad_expectations_and_has_none_without_a_sweep(tmp_path,
     run = _run(tmp_path, {0.99: [1.0], 0.9: [2.0]})
     with pytest.raises(ConfigError, match="paper.expects='worse' is invalid"):
         experiment_verdict(_experiment(tmp_path, [None, "worse", None]), "long", run)
+    # Refused on loading the spec, i.e. before an experiment trains.
+    with pytest.raises(ConfigError, match="paper.expects='worse' is invalid"):
+        load_spec(str(tmp_path / "exp"))
     folder = str(tmp_path / "exp")
     spec = json.loads(open(os.path.join(folder, "experiment.json")).read())
     spec["paper"]["expects"] = [None, "below"]

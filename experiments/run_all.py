@@ -3,6 +3,9 @@
     python experiments/run_all.py --budget cpu            # all six, cheapest first
     python experiments/run_all.py --budget cpu dqn_gamma  # only the ones named
 
+An experiment whose finished record is kept (figures/<budget>_run/eval.json) and whose
+run directory is absent is skipped; --rerun trains it again.
+
 Each experiment resumes where it stopped if its run directory already holds a checkpoint
 of the same settings, so rerunning this command after an interruption continues the
 chain instead of starting it over.
@@ -13,12 +16,20 @@ import os
 import sys
 
 from jaxrl_hb.config import ConfigError
-from jaxrl_hb.experiment import BUDGETS, refresh_readme_table, run_experiment
+from jaxrl_hb.experiment import BUDGETS, record_dir, refresh_readme_table, run_experiment
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 # Hopper's sweeps take minutes at the cpu budget, Breakout's take hours: cheapest first,
 # so an interrupted chain has finished the most experiments.
 ORDER = ("ddpg_gamma", "ddpg_memory", "dqn_baseline", "dqn_gamma", "dqn_exploration", "dqn_memory")
+
+
+def already_kept(out: str, kept: str) -> bool:
+    """True when the experiment finished in an earlier session (its record, eval.json
+    included, is committed under figures/) and this machine holds no run directory to
+    resume: the checkpoints stay on the machine that trained, so a fresh machine would
+    otherwise train the finished experiment again from step 0."""
+    return not os.path.isdir(out) and os.path.isfile(os.path.join(kept, "eval.json"))
 
 
 def main(argv=None) -> int:
@@ -35,6 +46,11 @@ def main(argv=None) -> int:
         action="store_true",
         help="rewrite each README's budget table from its experiment.json and exit",
     )
+    parser.add_argument(
+        "--rerun",
+        action="store_true",
+        help="train an experiment again even when its finished record is already kept",
+    )
     args = parser.parse_args(argv)
     unknown = [name for name in args.names if name not in ORDER]
     if unknown:
@@ -47,6 +63,10 @@ def main(argv=None) -> int:
     for name in args.names or ORDER:
         folder = os.path.join(HERE, name)
         out = os.path.join("runs", "experiments", f"{name}-{args.budget}")
+        kept = record_dir(os.path.join(folder, "figures"), args.budget)
+        if not args.rerun and already_kept(out, kept):
+            print(f"{name} ({args.budget}): finished, its record is kept in {kept}; skipped")
+            continue
         try:
             code = run_experiment(folder, args.budget, out, os.path.join(folder, "figures"))
         except ConfigError as err:

@@ -194,12 +194,17 @@ def test_unknown_budget_is_refused(capsys):
     assert "invalid choice: 'huge'" in capsys.readouterr().err
 
 
-def test_run_all_knows_every_experiment_and_refuses_others(capsys):
+def load_run_all():
     import importlib.util
 
     spec = importlib.util.spec_from_file_location("run_all", os.path.join(ROOT, "run_all.py"))
     run_all = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(run_all)
+    return run_all
+
+
+def test_run_all_knows_every_experiment_and_refuses_others(capsys):
+    run_all = load_run_all()
     assert sorted(run_all.ORDER) == sorted(os.path.basename(f) for f in FOLDERS)
     with pytest.raises(SystemExit) as exit_info:
         run_all.main(["--budget", "smoke", "dqn_gama"])
@@ -207,3 +212,23 @@ def test_run_all_knows_every_experiment_and_refuses_others(capsys):
     assert "unknown experiment 'dqn_gama'" in capsys.readouterr().err
     assert run_all.main(["--refresh-tables"]) == 0  # the committed tables are current
     assert capsys.readouterr().out == ""
+
+
+def test_run_all_skips_an_experiment_whose_finished_record_is_kept(tmp_path, monkeypatch, capsys):
+    """dqn_exploration's long record (eval.json included) is committed; on a machine
+    without its run directory the chain must not train it again, unless --rerun."""
+    run_all = load_run_all()
+    trained = []
+    monkeypatch.setattr(
+        run_all, "run_experiment", lambda folder, *a, **k: trained.append(folder) or 0
+    )
+    monkeypatch.chdir(tmp_path)  # no runs/ here
+    assert run_all.main(["--budget", "long", "dqn_exploration"]) == 0
+    assert trained == []
+    assert "dqn_exploration (long): finished, its record is kept" in capsys.readouterr().out
+    assert run_all.main(["--budget", "long", "--rerun", "dqn_exploration"]) == 0
+    assert [os.path.basename(f) for f in trained] == ["dqn_exploration"]
+    # a run directory on this machine is resumed (or its figures copied), never skipped
+    os.makedirs(tmp_path / "runs" / "experiments" / "dqn_exploration-long")
+    assert run_all.main(["--budget", "long", "dqn_exploration"]) == 0
+    assert len(trained) == 2

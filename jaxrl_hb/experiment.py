@@ -16,7 +16,11 @@ experiment.json holds:
                          "above", "same" or null; `verdict.py` judges a run by it)
   budgets                {"smoke" | "cpu" | "long" | "paper": {"seeds": n, "flags": {...}}},
                          optionally with its own "sweep" (memory sizes scaled to the budget)
-                         and "preset" (cpu and long start from our tuned presets)
+                         and "preset" (cpu and long start from our tuned presets), and
+                         "baseline_from": another experiment (e.g. "dqn_baseline") whose
+                         finished run at this budget is exactly the baseline value's
+                         lanes; those lanes are then taken from its kept record instead
+                         of being trained again (`merge_baseline`)
 
     python experiments/dqn_gamma/run.py --budget smoke      # a few minutes on CPU
 """
@@ -89,6 +93,15 @@ def budget_plan(spec: dict, budget: str) -> tuple[str, int, dict, dict]:
     return plan.get("preset", spec["preset"]), plan["seeds"], sweep, fixed
 
 
+def trained_sweep(spec: dict, budget: str) -> dict:
+    """The sweep the budget trains: its whole sweep, less the baseline (first) value when
+    the budget takes that value's lanes from another experiment (`baseline_from`)."""
+    _, _, sweep, _ = budget_plan(spec, budget)
+    if not spec["budgets"][budget].get("baseline_from"):
+        return sweep
+    return {name: values[1:] for name, values in sweep.items()}
+
+
 def flag(name: str) -> str:
     """The CLI flag of a config field: memory_size -> --memory-size."""
     return "--" + name.replace("_", "-")
@@ -96,9 +109,9 @@ def flag(name: str) -> str:
 
 def run_argv(spec: dict, budget: str, out: str) -> list[str]:
     """The `jaxrl_hb.run` command line of the experiment at `budget`."""
-    preset, seeds, sweep, fixed = budget_plan(spec, budget)
+    preset, seeds, _, fixed = budget_plan(spec, budget)
     argv = ["--algo", spec["algo"], "--preset", preset, "--seeds", str(seeds)]
-    for name, values in sweep.items():
+    for name, values in trained_sweep(spec, budget).items():
         argv += [flag(name), ",".join(str(v) for v in values)]
     for name, value in fixed.items():
         argv += [flag(name), str(value)]
@@ -153,6 +166,7 @@ def run_experiment(folder: str, budget: str, out: str, figures_dir: str, force=F
     if budget not in BUDGETS:
         raise ConfigError(f"budget={budget!r} is invalid: must be one of {list(BUDGETS)}")
     argv = run_argv(spec, budget, out) + (["--force"] if force else [])
+    baseline = baseline_source(folder, spec, budget, argv)  # checked before training
     done = False
     if not force and resumable(out, argv):
         argv = ["--resume", out]  # rerunning the command continues a stopped experiment
@@ -164,6 +178,8 @@ def run_experiment(folder: str, budget: str, out: str, figures_dir: str, force=F
         code = run.main(argv)
         if code != 0:
             return code
+    if baseline is not None:  # the experiment's figures and verdict are of every value
+        out = merge_baseline(baseline, spec, budget, out, os.path.join(out, MERGED_DIR))
     os.makedirs(figures_dir, exist_ok=True)
     for source, name in FIGURES.items():
         shutil.copy(
@@ -178,6 +194,148 @@ def run_experiment(folder: str, budget: str, out: str, figures_dir: str, force=F
             f.write(table + "\n")
         print(table, flush=True)
     return 0
+
+
+def baseline_source(folder: str, spec: dict, budget: str, argv: list[str]) -> str | None:
+    """The kept record whose lanes are this budget's baseline (`baseline_from`), or None
+    when the budget trains its baseline itself.
+
+    Raises ConfigError (before anything trains) when that experiment has not finished
+    this budget, or when its run's config is not the baseline's: the config `argv` trains
+    with the swept field at its baseline value, equal in every field but the seeds, the
+    sweep and the run directory. So the reused lanes are the ones this sweep would train.
+    """
+    import dataclasses
+
+    from jaxrl_hb import cli, rundir
+
+    name = spec["budgets"][budget].get("baseline_from")
+    if not name:
+        return None
+    source = os.path.join(os.path.dirname(os.path.abspath(folder)), name)
+    record = record_dir(os.path.join(source, "figures"), budget)
+    if not os.path.isfile(os.path.join(record, rundir.EVAL_FILE)):
+        raise ConfigError(
+            f"baseline_from={name!r}: {record} holds no finished run; run "
+            f"experiments/{name}/run.py --budget {budget} first"
+        )
+    kept = rundir.load_config(record, "baseline_from")
+    wanted, _, _ = cli.parse_args(argv)
+    _, seeds, sweep, _ = budget_plan(spec, budget)
+    field, values = next(iter(sweep.items()))
+    lane = dataclasses.replace(wanted, **{field: values[0]})
+    select = kept_lane_values(kept, lane)
+    absent = [f"{k}={v}" for k, v in select.items() if v not in dict(kept.sweep)[k]]
+    if absent:
+        raise ConfigError(
+            f"baseline_from={name!r}: its {budget} run has no lanes of {', '.join(absent)}"
+        )
+    same = dict(sweep=(), seeds=kept.seeds, seed=kept.seed, out=kept.out, force=kept.force)
+    lane = dataclasses.replace(lane, **same)
+    kept_lane = dataclasses.replace(kept, sweep=(), **select)
+    differ = [
+        f.name
+        for f in dataclasses.fields(lane)
+        if getattr(lane, f.name) != getattr(kept_lane, f.name)
+    ]
+    if differ:
+        raise ConfigError(
+            f"baseline_from={name!r}: its {budget} run is not this sweep's {field}="
+            f"{values[0]} lane (its config.json differs in {', '.join(differ)})"
+        )
+    if kept.seed != wanted.seed or kept.seeds < seeds:
+        raise ConfigError(
+            f"baseline_from={name!r}: its {budget} run has seeds {kept.seed}.."
+            f"{kept.seed + kept.seeds - 1}, this budget needs "
+            f"{wanted.seed}..{wanted.seed + seeds - 1}"
+        )
+    return record
+
+
+def kept_lane_values(kept, lane) -> dict:
+    """Which lanes of the kept run `kept` (a RunConfig) are the config `lane`: the value
+    `lane` has for each field that `kept` sweeps ({} when it sweeps nothing). So a sweep
+    can reuse the baseline lanes of another sweep (ddpg_memory those of ddpg_gamma)."""
+    return {name: getattr(lane, name) for name, _ in kept.sweep}
+
+
+# Inside the trained run's directory: the trained lanes and the reused baseline lanes as
+# one run directory (config, metrics, eval.json; summary and figures drawn from them).
+MERGED_DIR = "with_baseline"
+
+
+def merge_baseline(record: str, spec: dict, budget: str, trained: str, dest: str) -> str:
+    """Write into `dest` one run directory of the whole budget sweep: the baseline value's
+    lanes (the first `seeds` seeds of the kept `record`, of its lanes that are this
+    sweep's baseline (`kept_lane_values`), tagged with the swept field's baseline value)
+    as lanes 0.., then the `trained` run's lanes; aggregate it (summary.csv
+    and figures) and return `dest`.
+
+    Metrics rows and eval.json entries keep their measured values; only the lane index
+    and the swept field are written in.
+    """
+    import dataclasses
+
+    from jaxrl_hb import rundir
+    from jaxrl_hb.aggregate import aggregate_run
+    from jaxrl_hb.metrics import NORMALISED_LOSS, lanes_of, read_metrics
+
+    _, seeds, sweep, _ = budget_plan(spec, budget)
+    field, values = next(iter(sweep.items()))
+    kept, run = rundir.load_config(record, "baseline"), rundir.load_config(trained, "out")
+    reused = [kept.seed + i for i in range(seeds)]
+    select = kept_lane_values(kept, dataclasses.replace(run, **{field: values[0]}))
+
+    def is_reused(entry: dict) -> bool:
+        return entry["seed"] in reused and all(entry.get(k) == v for k, v in select.items())
+
+    def rows_of(path: str, seed_default: int) -> dict[int, list[dict]]:
+        records = read_metrics(os.path.join(path, rundir.METRICS_FILE))
+        for row in records:
+            row.pop(NORMALISED_LOSS, None)  # derived on reading, not stored
+            row.setdefault("seed", seed_default)
+        return lanes_of(records)
+
+    base_lanes = {
+        lane: rows for lane, rows in rows_of(record, kept.seed).items() if is_reused(rows[0])
+    }
+    merged, base_count = [], len(base_lanes)
+    for index, rows in enumerate(base_lanes.values()):
+        merged += [{**row, "lane": index, field: values[0]} for row in rows]
+    # A trained "sweep" of one value (explore_steps 600k beside a reused 800k) is a plain
+    # run whose rows carry no swept field: its value is the config's.
+    trained_tag = {field: getattr(run, field)}
+    for lane, rows in rows_of(trained, run.seed).items():
+        merged += [{**trained_tag, **row, "lane": base_count + lane} for row in rows]
+
+    with open(os.path.join(record, rundir.EVAL_FILE)) as f:
+        base_eval = json.load(f)
+    with open(os.path.join(trained, rundir.EVAL_FILE)) as f:
+        run_eval = json.load(f)
+    base_entries = base_eval.get("lanes") or [{**base_eval, "seed": kept.seed}]
+    entries = [{**entry, field: values[0]} for entry in base_entries if is_reused(entry)]
+    entries += [
+        {**trained_tag, **entry}
+        for entry in run_eval.get("lanes") or [{**run_eval, "seed": run.seed}]
+    ]
+    games = [g for entry in entries for g in entry.get("returns") or [entry["return_mean"]]]
+
+    os.makedirs(dest, exist_ok=True)
+    rundir.save_config(dest, dataclasses.replace(run, sweep=((field, tuple(values)),)))
+    with open(os.path.join(dest, rundir.METRICS_FILE), "w") as f:
+        f.writelines(json.dumps(row) + "\n" for row in merged)
+    rundir.write_json(
+        os.path.join(dest, rundir.EVAL_FILE),
+        {
+            "env_steps": min(base_eval["env_steps"], run_eval["env_steps"]),
+            "episodes": run_eval["episodes"],
+            "return_mean": float(sum(games) / len(games)),
+            "lanes": entries,
+            "baseline_from": spec["budgets"][budget]["baseline_from"],
+        },
+    )
+    aggregate_run(dest)
+    return dest
 
 
 def record_dir(figures_dir: str, budget: str) -> str:
@@ -291,6 +449,10 @@ def budget_table(spec: dict) -> str:
         preset, seeds, sweep, fixed = budget_plan(spec, budget)
         flags = ", ".join(f"`{flag(name)} {value}`" for name, value in fixed.items())
         swept = json.dumps(sweep) if sweep else "-"
+        reused = spec["budgets"][budget].get("baseline_from")
+        if reused and sweep:
+            first = next(iter(sweep.values()))[0]
+            swept += f" ({first}: the lanes of `{reused}`)"
         rows.append(f"| `{budget}` | `{preset}` | {seeds} | {swept} | {flags} |")
     return "\n".join(rows)
 

@@ -22,6 +22,7 @@ from jaxrl_hb.experiment import (
     main,
     resumable,
     run_argv,
+    trained_sweep,
 )
 
 # Runs the CLI end to end (subprocesses or whole runs): `-m "not slow"` skips it.
@@ -63,9 +64,12 @@ def test_every_budget_is_a_valid_sweep(folder, budget, tmp_path):
     grid = validate_sweep(validate(config))
     plan = spec["budgets"][budget]
     values = plan.get("sweep", spec["sweep"])
-    expected = plan["seeds"] * max(1, len(next(iter(values.values()), [None])))
+    # a baseline taken from another experiment's run (baseline_from) is not trained
+    trained = {name: v[1:] for name, v in values.items()} if plan.get("baseline_from") else values
+    assert trained == trained_sweep(spec, budget)
+    expected = plan["seeds"] * max(1, len(next(iter(trained.values()), [None])))
     assert len(grid) == len(lanes(config)) == expected
-    for name, swept in values.items():
+    for name, swept in trained.items():
         assert sorted({getattr(lane, name) for lane in grid}) == sorted(swept)
 
 

@@ -26,6 +26,7 @@ experiment.json holds:
 """
 
 import argparse
+import dataclasses
 import json
 import os
 import shutil
@@ -125,8 +126,6 @@ def resumable(out: str, argv: list[str]) -> bool:
     A run directory of other settings is not resumed: `jaxrl_hb.run` then refuses to
     overwrite it and names --force, so a changed experiment.json never continues old data.
     """
-    import dataclasses
-
     from jaxrl_hb import checkpoint, cli, rundir
 
     if not rundir.is_run_dir(out):
@@ -137,8 +136,17 @@ def resumable(out: str, argv: list[str]) -> bool:
     saved = rundir.load_config(out, "out")
     # Where the run was written does not change what it learned: a run directory moved
     # or linked into place (e.g. a learning benchmark's run of the same settings) counts.
-    same = dict(force=False, out=out)
-    return dataclasses.replace(saved, **same) == dataclasses.replace(wanted, **same)
+    return not config_differences(saved, wanted, ignore=("force", "out"))
+
+
+def config_differences(a, b, ignore=()) -> list[str]:
+    """The names of the fields in which the RunConfigs `a` and `b` differ, less those in
+    `ignore` (fields that do not change what a run learns, such as where it is written)."""
+    return [
+        f.name
+        for f in dataclasses.fields(a)
+        if f.name not in ignore and getattr(a, f.name) != getattr(b, f.name)
+    ]
 
 
 def finished(out: str) -> bool:
@@ -205,8 +213,6 @@ def baseline_source(folder: str, spec: dict, budget: str, argv: list[str]) -> st
     with the swept field at its baseline value, equal in every field but the seeds, the
     sweep and the run directory. So the reused lanes are the ones this sweep would train.
     """
-    import dataclasses
-
     from jaxrl_hb import cli, rundir
 
     name = spec["budgets"][budget].get("baseline_from")
@@ -230,14 +236,9 @@ def baseline_source(folder: str, spec: dict, budget: str, argv: list[str]) -> st
         raise ConfigError(
             f"baseline_from={name!r}: its {budget} run has no lanes of {', '.join(absent)}"
         )
-    same = dict(sweep=(), seeds=kept.seeds, seed=kept.seed, out=kept.out, force=kept.force)
-    lane = dataclasses.replace(lane, **same)
-    kept_lane = dataclasses.replace(kept, sweep=(), **select)
-    differ = [
-        f.name
-        for f in dataclasses.fields(lane)
-        if getattr(lane, f.name) != getattr(kept_lane, f.name)
-    ]
+    kept_lane = dataclasses.replace(kept, **select)
+    # The seeds are checked below (the kept run may have more); the sweeps differ by design.
+    differ = config_differences(lane, kept_lane, ignore=("sweep", "seeds", "seed", "out", "force"))
     if differ:
         raise ConfigError(
             f"baseline_from={name!r}: its {budget} run is not this sweep's {field}="
@@ -274,68 +275,104 @@ def merge_baseline(record: str, spec: dict, budget: str, trained: str, dest: str
     Metrics rows and eval.json entries keep their measured values; only the lane index
     and the swept field are written in.
     """
-    import dataclasses
 
     from jaxrl_hb import rundir
     from jaxrl_hb.aggregate import aggregate_run
-    from jaxrl_hb.metrics import NORMALISED_LOSS, lanes_of, read_metrics
 
     _, seeds, sweep, _ = budget_plan(spec, budget)
     field, values = next(iter(sweep.items()))
     kept, run = rundir.load_config(record, "baseline"), rundir.load_config(trained, "out")
-    reused = [kept.seed + i for i in range(seeds)]
     select = kept_lane_values(kept, dataclasses.replace(run, **{field: values[0]}))
-
-    def is_reused(entry: dict) -> bool:
-        return entry["seed"] in reused and all(entry.get(k) == v for k, v in select.items())
-
-    def rows_of(path: str, seed_default: int) -> dict[int, list[dict]]:
-        records = read_metrics(os.path.join(path, rundir.METRICS_FILE))
-        for row in records:
-            row.pop(NORMALISED_LOSS, None)  # derived on reading, not stored
-            row.setdefault("seed", seed_default)
-        return lanes_of(records)
-
-    base_lanes = {
-        lane: rows for lane, rows in rows_of(record, kept.seed).items() if is_reused(rows[0])
-    }
-    merged, base_count = [], len(base_lanes)
-    for index, rows in enumerate(base_lanes.values()):
-        merged += [{**row, "lane": index, field: values[0]} for row in rows]
+    reused = BaselineLanes(
+        seeds=[kept.seed + i for i in range(seeds)], select=select, tag={field: values[0]}
+    )
     # A trained "sweep" of one value (explore_steps 600k beside a reused 800k) is a plain
     # run whose rows carry no swept field: its value is the config's.
     trained_tag = {field: getattr(run, field)}
-    for lane, rows in rows_of(trained, run.seed).items():
-        merged += [{**trained_tag, **row, "lane": base_count + lane} for row in rows]
+
+    os.makedirs(dest, exist_ok=True)
+    rundir.save_config(dest, dataclasses.replace(run, sweep=((field, tuple(values)),)))
+    rows = merged_rows(record, kept.seed, trained, run.seed, reused, trained_tag)
+    with open(os.path.join(dest, rundir.METRICS_FILE), "w") as f:
+        f.writelines(json.dumps(row) + "\n" for row in rows)
+    merged_eval = merged_eval_record(record, kept.seed, trained, run.seed, reused, trained_tag)
+    merged_eval["baseline_from"] = spec["budgets"][budget]["baseline_from"]
+    rundir.write_json(os.path.join(dest, rundir.EVAL_FILE), merged_eval)
+    aggregate_run(dest)
+    return dest
+
+
+@dataclasses.dataclass(frozen=True)
+class BaselineLanes:
+    """Which lanes of a kept record are reused as a sweep's baseline, and how they are
+    tagged: `seeds` (of the first seeds), `select` (the kept run's swept fields, at the
+    values this sweep's baseline has: `kept_lane_values`) and `tag` ({field: baseline
+    value}, written into every reused row and entry)."""
+
+    seeds: list
+    select: dict
+    tag: dict
+
+    def holds(self, entry: dict) -> bool:
+        """Whether a metrics row or eval.json entry (with its "seed") is a reused lane's."""
+        return entry["seed"] in self.seeds and all(
+            entry.get(k) == v for k, v in self.select.items()
+        )
+
+
+def lane_rows(path: str, seed_default: int) -> dict[int, list[dict]]:
+    """The metrics rows of the run directory `path`, by lane, each with its "seed" (a
+    plain run's rows have none: `seed_default`) and without derived columns."""
+    from jaxrl_hb import rundir
+    from jaxrl_hb.metrics import NORMALISED_LOSS, lanes_of, read_metrics
+
+    records = read_metrics(os.path.join(path, rundir.METRICS_FILE))
+    for row in records:
+        row.pop(NORMALISED_LOSS, None)  # derived on reading, not stored
+        row.setdefault("seed", seed_default)
+    return lanes_of(records)
+
+
+def merged_rows(
+    record: str, kept_seed: int, trained: str, run_seed: int, reused, trained_tag: dict
+) -> list[dict]:
+    """The metrics rows of the merged run: the reused lanes of `record` (renumbered 0..,
+    tagged `reused.tag`), then those of `trained` (numbered after them, tagged
+    `trained_tag` where their rows carry no swept field)."""
+    base_lanes = [rows for rows in lane_rows(record, kept_seed).values() if reused.holds(rows[0])]
+    merged = []
+    for index, rows in enumerate(base_lanes):
+        merged += [{**row, "lane": index, **reused.tag} for row in rows]
+    for lane, rows in lane_rows(trained, run_seed).items():
+        merged += [{**trained_tag, **row, "lane": len(base_lanes) + lane} for row in rows]
+    return merged
+
+
+def merged_eval_record(
+    record: str, kept_seed: int, trained: str, run_seed: int, reused, trained_tag: dict
+) -> dict:
+    """The eval.json of the merged run: the reused lanes' entries of `record`, then the
+    `trained` run's, with the mean over all their games and the smaller of the two step
+    counts (the record is of the shorter run)."""
+    from jaxrl_hb import rundir
 
     with open(os.path.join(record, rundir.EVAL_FILE)) as f:
         base_eval = json.load(f)
     with open(os.path.join(trained, rundir.EVAL_FILE)) as f:
         run_eval = json.load(f)
-    base_entries = base_eval.get("lanes") or [{**base_eval, "seed": kept.seed}]
-    entries = [{**entry, field: values[0]} for entry in base_entries if is_reused(entry)]
+    base_entries = base_eval.get("lanes") or [{**base_eval, "seed": kept_seed}]
+    entries = [{**entry, **reused.tag} for entry in base_entries if reused.holds(entry)]
     entries += [
         {**trained_tag, **entry}
-        for entry in run_eval.get("lanes") or [{**run_eval, "seed": run.seed}]
+        for entry in run_eval.get("lanes") or [{**run_eval, "seed": run_seed}]
     ]
     games = [g for entry in entries for g in entry.get("returns") or [entry["return_mean"]]]
-
-    os.makedirs(dest, exist_ok=True)
-    rundir.save_config(dest, dataclasses.replace(run, sweep=((field, tuple(values)),)))
-    with open(os.path.join(dest, rundir.METRICS_FILE), "w") as f:
-        f.writelines(json.dumps(row) + "\n" for row in merged)
-    rundir.write_json(
-        os.path.join(dest, rundir.EVAL_FILE),
-        {
-            "env_steps": min(base_eval["env_steps"], run_eval["env_steps"]),
-            "episodes": run_eval["episodes"],
-            "return_mean": float(sum(games) / len(games)),
-            "lanes": entries,
-            "baseline_from": spec["budgets"][budget]["baseline_from"],
-        },
-    )
-    aggregate_run(dest)
-    return dest
+    return {
+        "env_steps": min(base_eval["env_steps"], run_eval["env_steps"]),
+        "episodes": run_eval["episodes"],
+        "return_mean": float(sum(games) / len(games)),
+        "lanes": entries,
+    }
 
 
 def record_dir(figures_dir: str, budget: str) -> str:

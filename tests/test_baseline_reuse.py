@@ -15,6 +15,7 @@ from jaxrl_hb.experiment import (
     MERGED_DIR,
     baseline_source,
     budget_plan,
+    config_differences,
     experiment_verdict,
     load_spec,
     merge_baseline,
@@ -59,6 +60,17 @@ def test_a_baseline_of_other_settings_or_none_at_all_is_refused_before_training(
     elsewhere.mkdir()
     with pytest.raises(ConfigError, match="holds no finished run; run experiments/dqn_baseline"):
         baseline_source(str(elsewhere), spec, "long", run_argv(spec, "long", "out"))
+
+
+def test_config_differences_names_each_differing_field_outside_the_ignored_ones():
+    base, _, _ = cli.parse_args(["--algo", "dqn", "--out", "a"])
+    other, _, _ = cli.parse_args(
+        ["--algo", "dqn", "--gamma", "0.9", "--seeds", "2"] + ["--out", "b"]
+    )
+    assert config_differences(base, base) == []
+    assert sorted(config_differences(base, other)) == ["gamma", "out", "seeds"]
+    assert config_differences(base, other, ignore=("out", "seeds")) == ["gamma"]
+    assert config_differences(other, base, ignore=("out", "seeds", "gamma")) == []
 
 
 def _write_run(path, argv, lanes):

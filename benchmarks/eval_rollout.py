@@ -36,7 +36,9 @@ from jaxrl_hb.config import (  # noqa: E402
 
 
 def build(run_dir: str | None, num_lanes: int):
-    """(policy, scan_evaluate, agent_state [lanes], eval_keys [lanes], description)."""
+    """(evaluate, scan_evaluate, agent_state [lanes], eval_keys [lanes], description):
+    `evaluate` is `policy.evaluate` (the early-stopping loop), `scan_evaluate` the old
+    fixed-length rollout of the same agents."""
     from jaxrl_hb import checkpoint, rundir
     from jaxrl_hb.algos.ddpg.recipe import build_policy
     from jaxrl_hb.envs.hopper import HopperMJX

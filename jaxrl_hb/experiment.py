@@ -275,7 +275,6 @@ def merge_baseline(record: str, spec: dict, budget: str, trained: str, dest: str
     Metrics rows and eval.json entries keep their measured values; only the lane index
     and the swept field are written in.
     """
-
     from jaxrl_hb import rundir
     from jaxrl_hb.aggregate import aggregate_run
 

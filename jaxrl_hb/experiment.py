@@ -281,20 +281,24 @@ def merge_baseline(record: str, spec: dict, budget: str, trained: str, dest: str
     _, seeds, sweep, _ = budget_plan(spec, budget)
     field, values = next(iter(sweep.items()))
     kept, run = rundir.load_config(record, "baseline"), rundir.load_config(trained, "out")
-    select = kept_lane_values(kept, dataclasses.replace(run, **{field: values[0]}))
-    reused = BaselineLanes(
-        seeds=[kept.seed + i for i in range(seeds)], select=select, tag={field: values[0]}
-    )
-    # A trained "sweep" of one value (explore_steps 600k beside a reused 800k) is a plain
-    # run whose rows carry no swept field: its value is the config's.
-    trained_tag = {field: getattr(run, field)}
+    sources = [
+        LaneSource(
+            path=record,
+            seed=kept.seed,
+            tag={field: values[0]},
+            seeds=tuple(kept.seed + i for i in range(seeds)),
+            select=kept_lane_values(kept, dataclasses.replace(run, **{field: values[0]})),
+        ),
+        # A trained "sweep" of one value (explore_steps 600k beside a reused 800k) is a
+        # plain run whose rows carry no swept field: its value is the config's.
+        LaneSource(path=trained, seed=run.seed, tag={field: getattr(run, field)}),
+    ]
 
     os.makedirs(dest, exist_ok=True)
     rundir.save_config(dest, dataclasses.replace(run, sweep=((field, tuple(values)),)))
-    rows = merged_rows(record, kept.seed, trained, run.seed, reused, trained_tag)
     with open(os.path.join(dest, rundir.METRICS_FILE), "w") as f:
-        f.writelines(json.dumps(row) + "\n" for row in rows)
-    merged_eval = merged_eval_record(record, kept.seed, trained, run.seed, reused, trained_tag)
+        f.writelines(json.dumps(row) + "\n" for row in merged_rows(sources))
+    merged_eval = merged_eval_record(sources)
     merged_eval["baseline_from"] = spec["budgets"][budget]["baseline_from"]
     rundir.write_json(os.path.join(dest, rundir.EVAL_FILE), merged_eval)
     aggregate_run(dest)
@@ -302,73 +306,74 @@ def merge_baseline(record: str, spec: dict, budget: str, trained: str, dest: str
 
 
 @dataclasses.dataclass(frozen=True)
-class BaselineLanes:
-    """Which lanes of a kept record are reused as a sweep's baseline, and how they are
-    tagged: `seeds` (of the first seeds), `select` (the kept run's swept fields, at the
-    values this sweep's baseline has: `kept_lane_values`) and `tag` ({field: baseline
-    value}, written into every reused row and entry)."""
+class LaneSource:
+    """A run directory whose lanes go into a merged run.
 
-    seeds: list
-    select: dict
+    `seed` is the seed of a plain run, whose rows and eval.json carry none. `tag`
+    ({field: value}) is written into every row and entry that does not carry the swept
+    field itself. `seeds` (None: all) and `select` (the kept run's swept fields at the
+    values this sweep's baseline has: `kept_lane_values`) choose which lanes are taken.
+    """
+
+    path: str
+    seed: int
     tag: dict
+    seeds: tuple | None = None
+    select: dict = dataclasses.field(default_factory=dict)
 
     def holds(self, entry: dict) -> bool:
-        """Whether a metrics row or eval.json entry (with its "seed") is a reused lane's."""
-        return entry["seed"] in self.seeds and all(
+        """Whether a metrics row or eval.json entry (with its "seed") is a taken lane's."""
+        return (self.seeds is None or entry["seed"] in self.seeds) and all(
             entry.get(k) == v for k, v in self.select.items()
         )
 
+    def lanes(self) -> list[list[dict]]:
+        """The taken lanes' metrics rows, in lane order, tagged; derived columns dropped."""
+        from jaxrl_hb import rundir
+        from jaxrl_hb.metrics import NORMALISED_LOSS, lanes_of, read_metrics
 
-def lane_rows(path: str, seed_default: int) -> dict[int, list[dict]]:
-    """The metrics rows of the run directory `path`, by lane, each with its "seed" (a
-    plain run's rows have none: `seed_default`) and without derived columns."""
-    from jaxrl_hb import rundir
-    from jaxrl_hb.metrics import NORMALISED_LOSS, lanes_of, read_metrics
+        records = read_metrics(os.path.join(self.path, rundir.METRICS_FILE))
+        for row in records:
+            row.pop(NORMALISED_LOSS, None)  # derived on reading, not stored
+            row.setdefault("seed", self.seed)
+        return [
+            [{**self.tag, **row} for row in rows]
+            for rows in lanes_of(records).values()
+            if self.holds(rows[0])
+        ]
 
-    records = read_metrics(os.path.join(path, rundir.METRICS_FILE))
-    for row in records:
-        row.pop(NORMALISED_LOSS, None)  # derived on reading, not stored
-        row.setdefault("seed", seed_default)
-    return lanes_of(records)
+    def eval_record(self) -> dict:
+        """The run's eval.json, as written."""
+        from jaxrl_hb import rundir
 
+        with open(os.path.join(self.path, rundir.EVAL_FILE)) as f:
+            return json.load(f)
 
-def merged_rows(
-    record: str, kept_seed: int, trained: str, run_seed: int, reused, trained_tag: dict
-) -> list[dict]:
-    """The metrics rows of the merged run: the reused lanes of `record` (renumbered 0..,
-    tagged `reused.tag`), then those of `trained` (numbered after them, tagged
-    `trained_tag` where their rows carry no swept field)."""
-    base_lanes = [rows for rows in lane_rows(record, kept_seed).values() if reused.holds(rows[0])]
-    merged = []
-    for index, rows in enumerate(base_lanes):
-        merged += [{**row, "lane": index, **reused.tag} for row in rows]
-    for lane, rows in lane_rows(trained, run_seed).items():
-        merged += [{**trained_tag, **row, "lane": len(base_lanes) + lane} for row in rows]
-    return merged
+    def eval_entries(self) -> list[dict]:
+        """The taken lanes' eval.json entries (a plain run's record is its one entry),
+        tagged."""
+        record = self.eval_record()
+        entries = record.get("lanes") or [{**record, "seed": self.seed}]
+        return [{**self.tag, **entry} for entry in entries if self.holds(entry)]
 
 
-def merged_eval_record(
-    record: str, kept_seed: int, trained: str, run_seed: int, reused, trained_tag: dict
-) -> dict:
-    """The eval.json of the merged run: the reused lanes' entries of `record`, then the
-    `trained` run's, with the mean over all their games and the smaller of the two step
-    counts (the record is of the shorter run)."""
-    from jaxrl_hb import rundir
+def merged_rows(sources: list[LaneSource]) -> list[dict]:
+    """The metrics rows of the merged run: each source's taken lanes in turn, numbered
+    0.. across all of them."""
+    lanes = [rows for source in sources for rows in source.lanes()]
+    return [{**row, "lane": index} for index, rows in enumerate(lanes) for row in rows]
 
-    with open(os.path.join(record, rundir.EVAL_FILE)) as f:
-        base_eval = json.load(f)
-    with open(os.path.join(trained, rundir.EVAL_FILE)) as f:
-        run_eval = json.load(f)
-    base_entries = base_eval.get("lanes") or [{**base_eval, "seed": kept_seed}]
-    entries = [{**entry, **reused.tag} for entry in base_entries if reused.holds(entry)]
-    entries += [
-        {**trained_tag, **entry}
-        for entry in run_eval.get("lanes") or [{**run_eval, "seed": run_seed}]
-    ]
+
+def merged_eval_record(sources: list[LaneSource]) -> dict:
+    """The eval.json of the merged run: each source's taken entries in turn, with the mean
+    over all their games, the smallest step count (the record of the shortest run) and
+    the episodes per evaluation of the last source (the trained run)."""
+    records = [source.eval_record() for source in sources]
+    entries = [entry for source in sources for entry in source.eval_entries()]
     games = [g for entry in entries for g in entry.get("returns") or [entry["return_mean"]]]
     return {
-        "env_steps": min(base_eval["env_steps"], run_eval["env_steps"]),
-        "episodes": run_eval["episodes"],
+        "env_steps": min(record["env_steps"] for record in records),
+        "episodes": records[-1]["episodes"],
         "return_mean": float(sum(games) / len(games)),
         "lanes": entries,
     }

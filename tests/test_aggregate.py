@@ -26,6 +26,8 @@ from jaxrl_hb.aggregate import (
     main,
 )
 from jaxrl_hb.config import RunConfig, lane_values, lanes
+from jaxrl_hb.eval_table import decimals_for, eval_table
+from jaxrl_hb.eval_table import main as eval_table_main
 from jaxrl_hb.metrics import lanes_of
 
 GAMMAS = (0.9, 0.99)
@@ -410,3 +412,46 @@ def test_cli_module_exits_2_without_a_traceback(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.startswith("error: ") and "Traceback" not in proc.stderr
     assert proc.stderr.count("\n") == 1
+
+
+# -- eval_table ----------------------------------------------------------------------
+
+
+def test_eval_table_means_over_seeds_per_step(sweep_dir):
+    # Periodic evals at chunks 5 and 10 (t = 500, 1000): 100 g + 10 s + t / 100, so the
+    # mean over seeds 0-2 is 100 g + 10 + t / 100. Without eval.json the final column is
+    # each lane's last periodic eval (t = 1000). A value from 100 up makes the whole
+    # table whole numbers (Hopper returns); below, one decimal (Breakout scores).
+    assert (decimals_for([1.5, 99.0, float("nan")]), decimals_for([3.0, -100.0])) == (1, 0)
+    table = eval_table(str(sweep_dir)).splitlines()
+    assert table[0] == "| agent steps | 500 | 1k | final (last periodic) |"
+    assert table[1] == "|---|---|---|---|"
+    assert table[2] == "| gamma 0.9 | 15 | 20 | **20** |"
+    assert table[3] == "| gamma 0.99 | 115 | 120 | **120** |"
+
+
+def test_eval_table_every_seeds_and_eval_json(sweep_dir):
+    # --every keeps the evaluations at its multiples; eval.json entries give the finals;
+    # a table with a value from 100 up is written in whole numbers.
+    entries = [
+        {"seed": s, "gamma": g, "return_mean": 1000.0 * k + s}
+        for k, g in enumerate(GAMMAS)
+        for s in range(SEEDS)
+    ]
+    rundir.write_json(
+        str(sweep_dir / rundir.EVAL_FILE), {"env_steps": STEPS[-1], "episodes": 1, "lanes": entries}
+    )
+    table = eval_table(str(sweep_dir), every=1000, with_seeds=True).splitlines()
+    assert table[0] == "| agent steps | 1k | final (`eval.json`) |"
+    assert table[2] == "| gamma 0.9 | 20 (10 / 20 / 30) | **1 (0 / 1 / 2)** |"
+    assert table[3] == "| gamma 0.99 | 120 (110 / 120 / 130) | **1001 (1000 / 1001 / 1002)** |"
+
+
+def test_eval_table_bad_input_is_one_line(sweep_dir, tmp_path, capsys):
+    assert eval_table_main([str(sweep_dir), "--every", "0"]) == 2
+    assert "--every must be positive" in capsys.readouterr().err
+    assert eval_table_main([str(sweep_dir), "--every", "300"]) == 2
+    assert "logged no eval_return at a multiple of 300" in capsys.readouterr().err
+    assert eval_table_main([str(tmp_path / "missing")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: run dir") and err.count("\n") == 1

@@ -326,10 +326,10 @@ def plot_returns(
     return path
 
 
-def return_curves(run_dir: str) -> dict:
-    """A run directory's groups and their return curves, as `aggregate_run` draws them:
-    {"config" (None without config.json), "records", "by_lane", "groups", "curves" (one
-    (label, curve or None) per group), "return_key", "unit"}."""
+def read_run(run_dir: str) -> dict:
+    """A run directory's records and lane groups: {"config" (None without config.json),
+    "records", "by_lane", "groups"}. Raises ConfigError (one line) when it holds no
+    metrics."""
     metrics_path = stored_path(os.path.join(run_dir, rundir.METRICS_FILE))
     if not os.path.isdir(run_dir):
         raise ConfigError(f"run dir {run_dir!r} is not a directory")
@@ -347,13 +347,19 @@ def return_curves(run_dir: str) -> dict:
         sweep_names=[name for name, _ in config.sweep] if config else None,
         default_seed=config.seed if config else 0,
     )
+    return {"config": config, "records": records, "by_lane": by_lane, "groups": groups}
+
+
+def return_curves(run_dir: str) -> dict:
+    """A run directory's groups and their return curves, as `aggregate_run` draws them:
+    `read_run`'s fields and "curves" (one (label, curve or None) per group),
+    "return_key", "unit"."""
+    run = read_run(run_dir)
+    config, records, by_lane, groups = run["config"], run["records"], run["by_lane"], run["groups"]
     present = {k for k in RETURN_KEYS if any(r.get(k) is not None for r in records)}
     return_key = next((k for k in RETURN_KEYS if k in present), RETURN_KEYS[-1])
     return {
-        "config": config,
-        "records": records,
-        "by_lane": by_lane,
-        "groups": groups,
+        **run,
         "curves": [(g.label, group_curve(by_lane, g, return_key)) for g in groups],
         "return_key": return_key,
         "unit": RETURN_UNITS.get(config.env, "return") if config else "return",

@@ -15,7 +15,7 @@ import sys
 
 import numpy as np
 
-from jaxrl_hb.aggregate import EXIT_BAD_INPUT, Group, group_finals, read_eval, return_curves
+from jaxrl_hb.aggregate import EXIT_BAD_INPUT, Group, group_finals, read_eval, read_run
 from jaxrl_hb.config import ConfigError
 
 EVAL_KEY = "eval_return"
@@ -65,7 +65,7 @@ def eval_table(run_dir: str, every: int | None = None, with_seeds: bool = False)
     Raises ConfigError (one line) when run_dir holds no metrics or no periodic evaluation
     at a multiple of `every`.
     """
-    run = return_curves(run_dir)
+    run = read_run(run_dir)
     records, by_lane, groups = run["records"], run["by_lane"], run["groups"]
     steps = eval_steps(records, every)
     if not steps:

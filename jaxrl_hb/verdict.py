@@ -197,12 +197,12 @@ def format_verdict(evidence: list[dict], rows: list[dict], claim: str) -> str:
 
 def source_evidence(source: str) -> list[dict]:
     """The groups' evidence from a run directory (or a kept record) or a summary.csv."""
-    from jaxrl_hb.aggregate import read_eval, return_curves
+    from jaxrl_hb.aggregate import read_eval, read_run
 
     if source.endswith(".csv"):
         if not os.path.isfile(source):
             raise ConfigError(f"summary {source!r} does not exist")
         return summary_evidence(source)
-    run = return_curves(source)
+    run = read_run(source)
     eval_data, _ = read_eval(source, run["records"])
     return group_evidence(run["groups"], run["by_lane"], eval_data)

@@ -19,6 +19,8 @@ from jaxrl_hb.aggregate import EXIT_BAD_INPUT, Group, group_finals, read_eval, r
 from jaxrl_hb.config import ConfigError
 
 EVAL_KEY = "eval_return"
+# An Atari env_step is an agent step (4 emulator frames), as the experiments call it.
+STEP_UNITS = {"breakout": "agent steps"}
 
 
 def eval_steps(records: list[dict], every: int | None) -> list[int]:
@@ -73,8 +75,8 @@ def eval_table(run_dir: str, every: int | None = None, with_seeds: bool = False)
         raise ConfigError(f"run dir {run_dir!r} logged no {EVAL_KEY}{at}")
     eval_data, _ = read_eval(run_dir, records)
     final_name = "final (`eval.json`)" if eval_data else "final (last periodic)"
-    # DQN's env_step counts agent steps (4 frames each), as its READMEs call them.
-    unit = "agent steps" if run["config"] and run["config"].algo == "dqn" else "env steps"
+    config = run["config"]
+    unit = STEP_UNITS.get(config.env, "env steps") if config else "env steps"
     lines = [
         f"| {unit} | " + " | ".join(map(step_label, steps)) + f" | {final_name} |",
         "|---" * (len(steps) + 2) + "|",

@@ -1,0 +1,57 @@
+"""The swept values of a finished run compared on their late periodic evaluations.
+
+The experiments' verdicts use each seed's final greedy evaluation. For a preset whose
+single evaluations dip (the default Hopper preset: one 10-episode evaluation of a seed
+falls to a few hundred and the next recovers), this prints a second reading beside it:
+each seed's mean of the periodic evaluations after `--from-step`, then per value the mean
+and 95% t interval over seeds, and the difference from the first (baseline) value with
+its 95% Welch interval, as `jaxrl_hb.verdict` computes them.
+
+    python benchmarks/late_evals.py experiments/ddpg_gamma/figures/long_run --from-step 200000
+"""
+
+import argparse
+import os
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from jaxrl_hb.aggregate import read_run  # noqa: E402
+from jaxrl_hb.verdict import difference, evidence_of  # noqa: E402
+
+
+def late_means(by_lane: dict, lanes: tuple, from_step: int) -> list[float]:
+    """Per lane, the mean eval_return of its periodic evaluations after `from_step`."""
+    means = []
+    for lane in lanes:
+        evals = [r["eval_return"] for r in by_lane[lane] if r.get("eval_return") is not None]
+        steps = [r["env_step"] for r in by_lane[lane] if r.get("eval_return") is not None]
+        means.append(float(np.mean([v for v, s in zip(evals, steps) if s > from_step])))
+    return means
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("run_dir")
+    parser.add_argument("--from-step", type=int, required=True)
+    args = parser.parse_args()
+    run = read_run(args.run_dir)
+    evidence = []
+    for group in run["groups"]:
+        means = late_means(run["by_lane"], group.lanes, args.from_step)
+        evidence.append(evidence_of(group.values, means, "seeds"))
+        per_seed = ", ".join(f"{m:.0f}" for m in means)
+        print(f"{group.label}: per seed {per_seed}")
+    print(f"mean of the periodic evaluations after env step {args.from_step:,}:")
+    for item in evidence:
+        line = f"  {item['label']}: {item['mean']:.0f} ({item['low']:.0f} to {item['high']:.0f})"
+        if item is not evidence[0]:
+            diff, low, high = difference(item, evidence[0])
+            line += f"; difference {diff:.0f} ({low:.0f} to {high:.0f}, 95% Welch)"
+        print(line)
+
+
+if __name__ == "__main__":
+    main()

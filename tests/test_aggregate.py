@@ -24,6 +24,7 @@ from jaxrl_hb.aggregate import (
     group_lanes,
     lane_final,
     main,
+    read_run,
 )
 from jaxrl_hb.config import RunConfig, lane_values, lanes
 from jaxrl_hb.eval_table import decimals_for, eval_table
@@ -455,3 +456,14 @@ def test_eval_table_bad_input_is_one_line(sweep_dir, tmp_path, capsys):
     assert eval_table_main([str(tmp_path / "missing")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: run dir") and err.count("\n") == 1
+
+
+def test_late_evals_means_each_lanes_evaluations_after_a_step(sweep_dir):
+    # benchmarks/late_evals.py: evals at t = 500 and 1000 are 100 g + 10 s + t / 100;
+    # after step 600 only t = 1000 counts, after step 0 both (mean at t = 750).
+    from benchmarks.late_evals import late_means
+
+    run = read_run(str(sweep_dir))
+    first = run["groups"][0]  # gamma 0.9, seeds 0-2
+    assert late_means(run["by_lane"], first.lanes, 600) == [10.0, 20.0, 30.0]
+    assert late_means(run["by_lane"], first.lanes, 0) == [7.5, 17.5, 27.5]

@@ -19,17 +19,16 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from jaxrl_hb.aggregate import read_run  # noqa: E402
+from jaxrl_hb.eval_table import lane_evals  # noqa: E402
 from jaxrl_hb.verdict import difference, evidence_of  # noqa: E402
 
 
 def late_means(by_lane: dict, lanes: tuple, from_step: int) -> list[float]:
     """Per lane, the mean eval_return of its periodic evaluations after `from_step`."""
-    means = []
-    for lane in lanes:
-        evals = [r["eval_return"] for r in by_lane[lane] if r.get("eval_return") is not None]
-        steps = [r["env_step"] for r in by_lane[lane] if r.get("eval_return") is not None]
-        means.append(float(np.mean([v for v, s in zip(evals, steps) if s > from_step])))
-    return means
+    return [
+        float(np.mean([v for s, v in lane_evals(by_lane[lane]).items() if s > from_step]))
+        for lane in lanes
+    ]
 
 
 def main() -> None:

@@ -30,6 +30,11 @@ def eval_steps(records: list[dict], every: int | None) -> list[int]:
     return [s for s in steps if every is None or s % every == 0]
 
 
+def lane_evals(rows: list[dict]) -> dict[int, float]:
+    """One lane's periodic evaluations: {env step: eval_return}."""
+    return {r["env_step"]: r[EVAL_KEY] for r in rows if r.get(EVAL_KEY) is not None}
+
+
 def step_label(step: int) -> str:
     """15000 -> "15k", 1002000 -> "1002k", 150 -> "150"."""
     return f"{step // 1000}k" if step % 1000 == 0 else str(step)
@@ -83,10 +88,7 @@ def eval_table(run_dir: str, every: int | None = None, with_seeds: bool = False)
     ]
     table = []  # per group: (label, [per step: per-seed values], per-seed finals)
     for group in groups:
-        at_step = [
-            {r["env_step"]: r[EVAL_KEY] for r in by_lane[lane] if r.get(EVAL_KEY) is not None}
-            for lane in group.lanes
-        ]
+        at_step = [lane_evals(by_lane[lane]) for lane in group.lanes]
         finals = [final for _, final, _, _ in group_finals(group, by_lane, eval_data)]
         columns = [[lane.get(s, np.nan) for lane in at_step] for s in steps]
         table.append((row_label(group), columns, finals))

@@ -349,10 +349,9 @@ class LaneSource:
         with open(os.path.join(self.path, rundir.EVAL_FILE)) as f:
             return json.load(f)
 
-    def eval_entries(self) -> list[dict]:
-        """The taken lanes' eval.json entries (a plain run's record is its one entry),
-        tagged."""
-        record = self.eval_record()
+    def eval_entries(self, record: dict) -> list[dict]:
+        """The taken lanes' entries of the run's eval.json `record` (a plain run's record
+        is its one entry), tagged."""
         entries = record.get("lanes") or [{**record, "seed": self.seed}]
         return [{**self.tag, **entry} for entry in entries if self.holds(entry)]
 
@@ -369,7 +368,9 @@ def merged_eval_record(sources: list[LaneSource]) -> dict:
     over all their games, the smallest step count (the record of the shortest run) and
     the episodes per evaluation of the last source (the trained run)."""
     records = [source.eval_record() for source in sources]
-    entries = [entry for source in sources for entry in source.eval_entries()]
+    entries = [
+        entry for source, record in zip(sources, records) for entry in source.eval_entries(record)
+    ]
     games = [g for entry in entries for g in entry.get("returns") or [entry["return_mean"]]]
     return {
         "env_steps": min(record["env_steps"] for record in records),

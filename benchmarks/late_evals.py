@@ -1,11 +1,10 @@
-"""The swept values of a finished run compared on their late periodic evaluations.
+"""The swept values of a finished run compared on their periodic evaluations after any step.
 
-The experiments' verdicts use each seed's final greedy evaluation. For a preset whose
-single evaluations dip (the default Hopper preset: one 10-episode evaluation of a seed
-falls to a few hundred and the next recovers), this prints a second reading beside it:
-each seed's mean of the periodic evaluations after `--from-step`, then per value the mean
-and 95% t interval over seeds, and the difference from the first (baseline) value with
-its 95% Welch interval, as `jaxrl_hb.verdict` computes them.
+The verdicts' "late" reading (`jaxrl_hb.verdict`) averages each seed's evaluations after
+two thirds of the run. This prints the same comparison after any `--from-step`: each
+seed's mean of the periodic evaluations after it, then per value the mean and 95% t
+interval over seeds, and the difference from the first (baseline) value with its 95%
+Welch interval, to see how much the verdict hangs on where "late" begins.
 
     python benchmarks/late_evals.py experiments/ddpg_gamma/figures/long_run --from-step 200000
 """
@@ -19,16 +18,12 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from jaxrl_hb.aggregate import read_run  # noqa: E402
-from jaxrl_hb.eval_table import lane_evals  # noqa: E402
-from jaxrl_hb.verdict import difference, evidence_of  # noqa: E402
+from jaxrl_hb.verdict import difference, evidence_of, late_evaluations  # noqa: E402
 
 
 def late_means(by_lane: dict, lanes: tuple, from_step: int) -> list[float]:
     """Per lane, the mean eval_return of its periodic evaluations after `from_step`."""
-    return [
-        float(np.mean([v for s, v in lane_evals(by_lane[lane]).items() if s > from_step]))
-        for lane in lanes
-    ]
+    return [float(np.mean(late_evaluations(by_lane[lane], from_step))) for lane in lanes]
 
 
 def main() -> None:

@@ -20,7 +20,9 @@ experiment.json holds:
                          "baseline_from": another experiment (e.g. "dqn_baseline") whose
                          finished run at this budget is exactly the baseline value's
                          lanes; those lanes are then taken from its kept record instead
-                         of being trained again (`merge_baseline`)
+                         of being trained again (`merge_baseline`), and "verdict_reading"
+                         ("final" by default, or "late": which return per seed the
+                         verdict judges by, `verdict.READINGS`), set before the run ends
 
     python experiments/dqn_gamma/run.py --budget smoke      # a few minutes on CPU
 """
@@ -57,7 +59,22 @@ def load_spec(folder: str) -> dict:
     if set(spec["budgets"]) != set(BUDGETS):
         raise ConfigError(f"{path}: budgets must be exactly {list(BUDGETS)}")
     check_expects(spec)
+    check_readings(spec, path)
     return spec
+
+
+def check_readings(spec: dict, path: str) -> None:
+    """Each budget's verdict_reading, where given, is one of `verdict.READINGS`; checked
+    on loading, like paper.expects, so it is fixed before the run's results are seen."""
+    from jaxrl_hb.verdict import READINGS
+
+    for budget, plan in spec["budgets"].items():
+        reading = plan.get("verdict_reading", "final")
+        if reading not in READINGS:
+            raise ConfigError(
+                f"{path}: budgets.{budget}.verdict_reading={reading!r} is invalid: "
+                f"use one of {list(READINGS)}"
+            )
 
 
 def check_expects(spec: dict) -> None:
@@ -454,22 +471,51 @@ def beside_paper(folder: str, budget: str, run_dir: str, path: str) -> str:
 
 
 def experiment_verdict(folder: str, budget: str, source: str) -> str | None:
-    """The verdict table of the experiment in `folder` at `budget` from `source` (a run
+    """The verdict tables of the experiment in `folder` at `budget` from `source` (a run
     directory, a kept record or a summary.csv); None for an experiment without a sweep
     (nothing to compare).
 
-    Groups are put in the paper's order (`experiment.paper_position`), so the baseline is
-    the paper's first value and each group meets its own entry of paper.expects.
+    The budget's pre-set reading (`verdict_reading`, see `verdict.READINGS`) comes first;
+    from a run or kept record the other reading follows under a heading that names it as
+    not the pre-set one. Groups are put in the paper's order (`experiment.paper_position`),
+    so the baseline is the paper's first value and each group meets its own entry of
+    paper.expects.
     """
+    from jaxrl_hb.verdict import READINGS
+
+    spec = load_spec(folder)  # checks paper.expects and verdict_reading
+    _, _, sweep, _ = budget_plan(spec, budget)
+    if not sweep or spec["paper"].get("expects") is None:
+        return None
+    reading = verdict_reading(spec, budget)
+    tables = [reading_table(spec, budget, source, reading, spec["paper"]["claim"])]
+    if not source.endswith(".csv"):
+        for other in (r for r in READINGS if r != reading):
+            tables.append(
+                f"{SECOND_READING} ({other}, not this budget's pre-set reading):\n\n"
+                + reading_table(spec, budget, source, other, None)
+            )
+    return "\n\n".join(tables)
+
+
+# The heading of a verdict's table of the other reading, which tests and readers split on.
+SECOND_READING = "Second reading"
+
+
+def verdict_reading(spec: dict, budget: str) -> str:
+    """The reading a budget's verdict is judged by (`verdict.READINGS`); "final" unless
+    the budget names one."""
+    return spec["budgets"][budget].get("verdict_reading", "final")
+
+
+def reading_table(spec: dict, budget: str, source: str, reading: str, claim: str | None) -> str:
+    """One reading's verdict table (`verdict.format_verdict`), its groups in the paper's
+    order; raises ConfigError when the run lacks the baseline or has values not swept."""
     from jaxrl_hb.verdict import format_verdict, source_evidence, verdict_rows
 
-    spec = load_spec(folder)  # checks paper.expects (`check_expects`)
-    expects = spec["paper"].get("expects")
     _, _, sweep, _ = budget_plan(spec, budget)
-    if not sweep or expects is None:
-        return None
     name = next(iter(sweep))  # experiments sweep one field
-    evidence = source_evidence(source)
+    evidence = source_evidence(source, reading)
     positions = [paper_position(spec, budget, e["values"].get(name)) for e in evidence]
     if None in positions:
         value = evidence[positions.index(None)]["values"].get(name)
@@ -477,8 +523,9 @@ def experiment_verdict(folder: str, budget: str, source: str) -> str | None:
     ordered = sorted(zip(positions, evidence), key=lambda pair: pair[0])
     if ordered[0][0] != 0:
         raise ConfigError(f"the run has no lanes of the baseline {name}={spec['sweep'][name][0]}")
+    expects = spec["paper"]["expects"]
     rows = verdict_rows([e for _, e in ordered], [expects[p] for p, _ in ordered])
-    return format_verdict([e for _, e in ordered], rows, spec["paper"]["claim"])
+    return format_verdict([e for _, e in ordered], rows, claim, reading)
 
 
 TABLE_HEADER = "| budget | baseline preset | seeds | sweep | flags |"

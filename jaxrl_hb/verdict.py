@@ -9,10 +9,21 @@ to the first, the paper's own baseline value. experiment.json states them as
     "same"              the paper says it does about as well
     null                the paper says nothing about it (and always for the baseline)
 
-For every group (swept value) the sample is its final greedy return per seed (eval.json
-after training, else the last periodic evaluation) when it has two or more seeds, else
-the final evaluation's games of its one seed. The games only measure game-to-game noise
-of one trained agent, not seed-to-seed spread, so the table names the unit.
+Each budget states which *reading* of a seed's return the verdict is judged by, before
+its run finishes (`verdict_reading` in experiment.json's budget, `READINGS`):
+
+    "final"  (the default) each seed's final greedy return (eval.json after training,
+             else the last periodic evaluation). With one seed, the final evaluation's
+             games instead.
+    "late"   each seed's mean of its periodic greedy evaluations after `LATE_FRACTION`
+             of training. With one seed, those evaluations themselves. One 10-episode
+             evaluation of a seed can dip to a tenth of the next (the default Hopper
+             preset); a mean of several late ones does not hang on one such dip
+             (Agarwal et al. 2021 argue for aggregates over the late training too).
+
+Games or evaluations of one seed only measure the noise of one agent, not seed-to-seed
+spread, so the table names the unit. `experiment.experiment_verdict` prints the pre-set
+reading's table first and the other reading beside it, named as not the pre-set one.
 
 A value *separates* from the baseline when the 95% Welch interval of the difference of
 the two means excludes 0 (Student t with Welch-Satterthwaite degrees of freedom). The
@@ -42,6 +53,11 @@ from jaxrl_hb.config import ConfigError
 
 DIRECTIONS = ("below", "above", "same")
 CONFIDENCE = 0.95
+# What each reading calls its sample, in the verdict table's header.
+READINGS = {"final": "final greedy return", "late": "late greedy return"}
+# The "late" reading averages the periodic evaluations after this fraction of the run's
+# total steps (after 200k of 300k): the last third, where a learning curve has flattened.
+LATE_FRACTION = 2 / 3
 # summary.csv's columns that are not swept values (see aggregate.summary_rows).
 SUMMARY_FIXED = ("n_seeds", "final_return_mean", "ci_low", "ci_high", "source")
 
@@ -68,10 +84,32 @@ def evidence_of(values: dict, sample, unit: str) -> dict:
     }
 
 
-def group_evidence(groups, by_lane: dict, eval_data: dict | None) -> list[dict]:
-    """`evidence_of` each group's final greedy returns (see the module docstring)."""
+def late_evaluations(rows: list[dict], late_from: float) -> list[float]:
+    """One lane's periodic greedy evaluations (eval_return) after env step `late_from`."""
+    from jaxrl_hb.eval_table import lane_evals
+
+    return [value for step, value in lane_evals(rows).items() if step > late_from]
+
+
+def late_group_evidence(group, by_lane: dict, late_from: float) -> dict:
+    """`evidence_of` a group's late reading: each seed's mean of its evaluations after
+    `late_from` (seeds without any are left out), or with one seed those evaluations."""
+    per_lane = [late_evaluations(by_lane[lane], late_from) for lane in group.lanes]
+    means = [float(np.mean(values)) for values in per_lane if values]
+    if len(group.lanes) < 2 and per_lane[0]:
+        return evidence_of(group.values, per_lane[0], "late evaluations")
+    return evidence_of(group.values, means, "seeds")
+
+
+def group_evidence(
+    groups, by_lane: dict, eval_data: dict | None, late_from: float | None = None
+) -> list[dict]:
+    """`evidence_of` each group's final greedy returns, or with `late_from` (an env step)
+    its late reading (see the module docstring)."""
     from jaxrl_hb.aggregate import group_finals
 
+    if late_from is not None:
+        return [late_group_evidence(group, by_lane, late_from) for group in groups]
     evidence = []
     for group in groups:
         lanes = group_finals(group, by_lane, eval_data)
@@ -172,14 +210,16 @@ def _interval(mean: float, low: float, high: float) -> str:
     return f"{mean:.1f} ({low:.1f} to {high:.1f})"
 
 
-def format_verdict(evidence: list[dict], rows: list[dict], claim: str) -> str:
+def format_verdict(
+    evidence: list[dict], rows: list[dict], claim: str | None, reading: str = "final"
+) -> str:
     """A Markdown table: the baseline's evidence, then each value's, its difference from
-    the baseline and its verdict."""
+    the baseline and its verdict; under the line "The paper: <claim>." unless claim is
+    None. `reading` (a key of READINGS) names the sample in the header."""
     base = evidence[0]
-    lines = [
-        f"The paper: {claim}.",
-        "",
-        "| swept value | final greedy return (95% t interval) | sample | difference from "
+    lines = [f"The paper: {claim}.", ""] if claim is not None else []
+    lines += [
+        f"| swept value | {READINGS[reading]} (95% t interval) | sample | difference from "
         "the baseline (95% Welch interval) | the paper expects | seen | verdict |",
         "|---|---|---|---|---|---|---|",
         f"| {base['label']} (baseline) | {_interval(base['mean'], base['low'], base['high'])} "
@@ -195,14 +235,29 @@ def format_verdict(evidence: list[dict], rows: list[dict], claim: str) -> str:
     return "\n".join(lines)
 
 
-def source_evidence(source: str) -> list[dict]:
-    """The groups' evidence from a run directory (or a kept record) or a summary.csv."""
+def late_start(run: dict) -> float:
+    """The env step after which a run's evaluations count as late: LATE_FRACTION of its
+    config's total_steps (of its last logged step without a config.json)."""
+    config = run["config"]
+    total = config.total_steps if config else max(r["env_step"] for r in run["records"])
+    return LATE_FRACTION * total
+
+
+def source_evidence(source: str, reading: str = "final") -> list[dict]:
+    """The groups' evidence under `reading` from a run directory (or a kept record) or,
+    for the final reading only, a summary.csv."""
     from jaxrl_hb.aggregate import read_eval, read_run
 
+    if reading not in READINGS:
+        raise ConfigError(f"verdict_reading={reading!r} is invalid: use one of {list(READINGS)}")
     if source.endswith(".csv"):
+        if reading != "final":
+            raise ConfigError(f"the {reading} reading needs the run's metrics, not {source!r}")
         if not os.path.isfile(source):
             raise ConfigError(f"summary {source!r} does not exist")
         return summary_evidence(source)
     run = read_run(source)
+    if reading == "late":
+        return group_evidence(run["groups"], run["by_lane"], None, late_start(run))
     eval_data, _ = read_eval(source, run["records"])
     return group_evidence(run["groups"], run["by_lane"], eval_data)

@@ -13,6 +13,7 @@ from jaxrl_hb.aggregate import SUMMARY_FILE
 from jaxrl_hb.config import ConfigError
 from jaxrl_hb.experiment import (
     MERGED_DIR,
+    SECOND_READING,
     baseline_source,
     budget_plan,
     config_differences,
@@ -136,7 +137,7 @@ def test_merge_puts_the_kept_baseline_lanes_first_and_draws_the_whole_sweep(tmp_
     for plot in ("aggregate_return.png", "aggregate_loss.png"):
         assert os.path.getsize(os.path.join(dest, rundir.PLOTS_DIR, plot)) > 0
     # the verdict sets 0.9 and 0.8 against the reused 0.99, over the final games
-    table = experiment_verdict(GAMMA, "long", dest)
+    table = experiment_verdict(GAMMA, "long", dest).split(SECOND_READING)[0]
     lines = [line for line in table.splitlines() if line.startswith("| gamma=")]
     assert [line.split("|")[1].strip() for line in lines] == [
         "gamma=0.99 (baseline)",

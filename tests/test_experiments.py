@@ -14,6 +14,7 @@ from jaxrl_hb.config import lanes, validate, validate_sweep
 from jaxrl_hb.experiment import (
     BUDGETS,
     RECORD_FILES,
+    SECOND_READING,
     beside_paper,
     budget_table,
     experiment_verdict,
@@ -108,7 +109,8 @@ def test_smoke_budget_writes_figures_and_summary(folder, tmp_path, capsys):
         verdict = (figures / "smoke_verdict.md").read_text()
         assert verdict == experiment_verdict(folder, "smoke", str(record)) + "\n"
         values = next(iter(spec["budgets"]["smoke"].get("sweep", spec["sweep"]).values()))
-        assert verdict.count("| **") == len(values) - 1
+        pre_set = verdict.split(SECOND_READING)[0]  # the budget's own reading's table
+        assert pre_set.count("| **") == len(values) - 1
     for png in ("smoke_curves.png", "smoke_return.png"):
         assert (figures / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # One summary row per swept value, each the mean of its seeds' final greedy returns.

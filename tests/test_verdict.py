@@ -1,4 +1,5 @@
-"""verdict.py: each swept value's final return against the baseline's, and the claim's verdict."""
+"""verdict.py: each swept value's final (or late) return against the baseline's, and the
+claim's verdict."""
 
 import json
 import math
@@ -10,13 +11,14 @@ from scipy import stats
 
 from jaxrl_hb.aggregate import Group
 from jaxrl_hb.config import ConfigError
-from jaxrl_hb.experiment import experiment_verdict, load_spec, main
+from jaxrl_hb.experiment import SECOND_READING, experiment_verdict, load_spec, main
 from jaxrl_hb.verdict import (
     difference,
     evidence_of,
     group_evidence,
     judge,
     observed,
+    source_evidence,
     summary_evidence,
 )
 
@@ -172,3 +174,61 @@ def test_verdict_refuses_bad_expectations_and_has_none_without_a_sweep(tmp_path,
     spec["paper"]["expects"], spec["sweep"] = [], {}
     open(os.path.join(folder, "experiment.json"), "w").write(json.dumps(spec))
     assert experiment_verdict(folder, "long", run) is None
+
+
+def _late_run(tmp_path):
+    """A run (no config.json) of gamma 0.99 on seeds 0 and 1 and 0.9 on seed 0, each lane
+    evaluated at steps 100..600: seed s of 0.99 scores 10 s + step / 100, 0.9 step / 100,
+    and a final eval.json where every lane ends at 0 (the dip the late reading is for)."""
+    run = tmp_path / "late"
+    run.mkdir()
+    lanes = [(0, 0.99), (1, 0.99), (0, 0.9)]
+    records, entries = [], []
+    for lane, (seed, gamma) in enumerate(lanes):
+        offset = 10.0 * seed if gamma == 0.99 else -100.0
+        records += _rows(lane, seed, gamma, [offset + s for s in range(1, 7)])
+        entries.append({"seed": seed, "gamma": gamma, "return_mean": 0.0, "returns": [0.0, 0.0]})
+    (run / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records))
+    (run / "eval.json").write_text(json.dumps({"env_steps": 600, "lanes": entries}))
+    return str(run)
+
+
+def test_late_reading_means_each_seeds_evaluations_after_two_thirds(tmp_path):
+    run = _late_run(tmp_path)
+    base, single = source_evidence(run, "late")
+    # Late means after step 400 (2/3 of the last step, 600): evaluations at 500 and 600.
+    assert (base["unit"], base["sample"].tolist()) == ("seeds", [5.5, 15.5])
+    # One seed: its late evaluations themselves, named so.
+    assert (single["unit"], single["sample"].tolist()) == ("late evaluations", [-95.0, -94.0])
+    # The final reading of the same run: the eval.json games of 0.9's one seed.
+    final_base, final_single = source_evidence(run, "final")
+    assert final_base["sample"].tolist() == [0.0, 0.0] and final_single["unit"] == "games"
+    with pytest.raises(ConfigError, match="verdict_reading='best' is invalid"):
+        source_evidence(run, "best")
+    with pytest.raises(ConfigError, match="the late reading needs the run's metrics"):
+        source_evidence(str(tmp_path / "summary.csv"), "late")
+
+
+def test_verdict_puts_the_pre_set_reading_first_and_the_other_after(tmp_path):
+    folder = _experiment(tmp_path, [None, "below", None])
+    run = _late_run(tmp_path)
+    final_first = experiment_verdict(folder, "long", run)
+    primary, second = final_first.split(f"\n\n{SECOND_READING} (late, not this budget's")
+    assert "| final greedy return (95% t interval) |" in primary
+    # The finals are all 0: no difference; the late reading tells 0.9 apart.
+    assert primary.splitlines()[-1].endswith("| below | overlaps | **open** |")
+    assert "| late greedy return (95% t interval) |" in second
+    assert second.splitlines()[-1].endswith("| below | below | **confirmed** |")
+    assert "The paper:" not in second  # the claim heads the whole verdict once
+    spec_path = os.path.join(folder, "experiment.json")
+    spec = json.loads(open(spec_path).read())
+    spec["budgets"]["long"]["verdict_reading"] = "late"
+    open(spec_path, "w").write(json.dumps(spec))
+    late_first = experiment_verdict(folder, "long", run)
+    assert late_first.splitlines()[2].startswith("| swept value | late greedy return")
+    assert f"{SECOND_READING} (final, not this budget's pre-set reading):" in late_first
+    # A bad reading is refused on loading the spec, before anything trains.
+    spec["budgets"]["paper"]["verdict_reading"] = "best"
+    open(spec_path, "w").write(json.dumps(spec))
+    with pytest.raises(ConfigError, match="budgets.paper.verdict_reading='best' is invalid"):
+        load_spec(folder)

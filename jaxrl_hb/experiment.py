@@ -528,12 +528,14 @@ def reading_table(spec: dict, budget: str, source: str, reading: str, claim: str
     return format_verdict([e for _, e in ordered], rows, claim, reading)
 
 
-TABLE_HEADER = "| budget | baseline preset | seeds | sweep | flags |"
+TABLE_HEADER = "| budget | baseline preset | seeds | sweep | flags | verdict reading |"
+# Every version of the header starts so: a README with an older table is still found.
+TABLE_START = "| budget | baseline preset |"
 
 
 def budget_table(spec: dict) -> str:
     """The README table of an experiment's budgets (Markdown), derived from experiment.json."""
-    rows = [TABLE_HEADER, "|---|---|---|---|---|"]
+    rows = [TABLE_HEADER, "|---|---|---|---|---|---|"]
     for budget in BUDGETS:
         preset, seeds, sweep, fixed = budget_plan(spec, budget)
         flags = ", ".join(f"`{flag(name)} {value}`" for name, value in fixed.items())
@@ -542,7 +544,8 @@ def budget_table(spec: dict) -> str:
         if reused and sweep:
             first = next(iter(sweep.values()))[0]
             swept += f" ({first}: the lanes of `{reused}`)"
-        rows.append(f"| `{budget}` | `{preset}` | {seeds} | {swept} | {flags} |")
+        reading = verdict_reading(spec, budget) if sweep else "-"
+        rows.append(f"| `{budget}` | `{preset}` | {seeds} | {swept} | {flags} | {reading} |")
     return "\n".join(rows)
 
 
@@ -551,7 +554,7 @@ def refresh_readme_table(folder: str) -> bool:
     path = os.path.join(folder, "README.md")
     with open(path) as f:
         lines = f.read().split("\n")
-    start = lines.index(TABLE_HEADER)
+    start = next(i for i, line in enumerate(lines) if line.startswith(TABLE_START))
     end = next(i for i in range(start, len(lines)) if not lines[i].startswith("|"))
     new = lines[:start] + budget_table(load_spec(folder)).split("\n") + lines[end:]
     if new == lines:

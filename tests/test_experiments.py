@@ -21,6 +21,7 @@ from jaxrl_hb.experiment import (
     finished,
     load_spec,
     main,
+    refresh_readme_table,
     resumable,
     run_argv,
     trained_sweep,
@@ -238,3 +239,19 @@ def test_run_all_skips_an_experiment_whose_finished_record_is_kept(tmp_path, mon
     os.makedirs(tmp_path / "runs" / "experiments" / "dqn_exploration-long")
     assert run_all.main(["--budget", "long", "dqn_exploration"]) == 0
     assert len(trained) == 2
+
+
+def test_refresh_rewrites_a_table_of_an_older_header(tmp_path):
+    """A README whose budget table predates a column (here the verdict reading) is found
+    by the header's start and rewritten whole, the text around it kept."""
+    folder = tmp_path / "ddpg_memory"
+    shutil.copytree(
+        os.path.join(ROOT, "ddpg_memory"), folder, ignore=shutil.ignore_patterns("figures")
+    )
+    current = budget_table(load_spec(str(folder)))
+    old = "| budget | baseline preset | seeds | sweep | flags |\n|---|---|---|---|---|\n| `a` | x |"
+    (folder / "README.md").write_text(f"# title\n\n{old}\n\nafter\n")
+    assert refresh_readme_table(str(folder)) is True
+    assert (folder / "README.md").read_text() == f"# title\n\n{current}\n\nafter\n"
+    assert "| `long` | `default` | 3 |" in current and current.endswith("| late |")
+    assert refresh_readme_table(str(folder)) is False  # current now: nothing to write

@@ -55,16 +55,11 @@ def build(run_dir: str | None, num_lanes: int):
     hparams = stack_lanes(lane_configs)
     train_keys, eval_keys = lane_keys(lane_configs)
     if run_dir:
-        # A checkpoint restores whole (all its lanes); the first num_lanes are kept.
+        # A checkpoint restores whole (all its lanes); the first num_lanes are kept. Only
+        # policy.agent's init is used for the template, the same for any lane count.
         every_lane = lanes(validate(config))
         step = checkpoint.latest_step(os.path.join(run_dir, rundir.CHECKPOINT_DIR))
-        agent_state = load_agent(
-            build_policy(allocation(config), every_lane),
-            every_lane,
-            stack_lanes(every_lane),
-            run_dir,
-            step,
-        )
+        agent_state = load_agent(policy, every_lane, stack_lanes(every_lane), run_dir, step)
         agent_state = jax.tree.map(lambda x: x[: len(lane_configs)], agent_state)
         what = f"{run_dir} checkpoint {step:,}, lanes 0..{len(lane_configs) - 1}"
     else:

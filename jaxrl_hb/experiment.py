@@ -68,8 +68,8 @@ def check_readings(spec: dict, path: str) -> None:
     on loading, like paper.expects, so it is fixed before the run's results are seen."""
     from jaxrl_hb.verdict import READINGS
 
-    for budget, plan in spec["budgets"].items():
-        reading = plan.get("verdict_reading", "final")
+    for budget in spec["budgets"]:
+        reading = verdict_reading(spec, budget)
         if reading not in READINGS:
             raise ConfigError(
                 f"{path}: budgets.{budget}.verdict_reading={reading!r} is invalid: "

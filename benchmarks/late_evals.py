@@ -22,8 +22,10 @@ from jaxrl_hb.verdict import difference, evidence_of, late_evaluations  # noqa: 
 
 
 def late_means(by_lane: dict, lanes: tuple, from_step: int) -> list[float]:
-    """Per lane, the mean eval_return of its periodic evaluations after `from_step`."""
-    return [float(np.mean(late_evaluations(by_lane[lane], from_step))) for lane in lanes]
+    """Per lane with any evaluation after `from_step`, the mean eval_return of those
+    evaluations; lanes without one are left out, as the verdict's late reading does."""
+    per_lane = [late_evaluations(by_lane[lane], from_step) for lane in lanes]
+    return [float(np.mean(values)) for values in per_lane if values]
 
 
 def main() -> None:
@@ -35,9 +37,15 @@ def main() -> None:
     evidence = []
     for group in run["groups"]:
         means = late_means(run["by_lane"], group.lanes, args.from_step)
+        if not means:
+            raise SystemExit(
+                f"late_evals: {group.label} has no evaluation after env step {args.from_step:,}"
+            )
         evidence.append(evidence_of(group.values, means, "seeds"))
         per_seed = ", ".join(f"{m:.0f}" for m in means)
-        print(f"{group.label}: per seed {per_seed}")
+        left_out = len(group.lanes) - len(means)
+        note = f" ({left_out} seed(s) without a late evaluation left out)" if left_out else ""
+        print(f"{group.label}: per seed {per_seed}{note}")
     print(f"mean of the periodic evaluations after env step {args.from_step:,}:")
     for item in evidence:
         line = f"  {item['label']}: {item['mean']:.0f} ({item['low']:.0f} to {item['high']:.0f})"

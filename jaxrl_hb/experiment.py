@@ -481,6 +481,7 @@ def experiment_verdict(folder: str, budget: str, source: str) -> str | None:
     so the baseline is the paper's first value and each group meets its own entry of
     paper.expects.
     """
+    from jaxrl_hb.aggregate import read_run
     from jaxrl_hb.verdict import READINGS
 
     spec = load_spec(folder)  # checks paper.expects and verdict_reading
@@ -488,12 +489,14 @@ def experiment_verdict(folder: str, budget: str, source: str) -> str | None:
     if not sweep or spec["paper"].get("expects") is None:
         return None
     reading = verdict_reading(spec, budget)
-    tables = [reading_table(spec, budget, source, reading, spec["paper"]["claim"])]
-    if not source.endswith(".csv"):
+    is_summary = source.endswith(".csv")
+    run = None if is_summary else read_run(source)  # read once, for both readings
+    tables = [reading_table(spec, budget, source, reading, spec["paper"]["claim"], run)]
+    if not is_summary:
         for other in (r for r in READINGS if r != reading):
             tables.append(
                 f"{SECOND_READING} ({other}, not this budget's pre-set reading):\n\n"
-                + reading_table(spec, budget, source, other, None)
+                + reading_table(spec, budget, source, other, None, run)
             )
     return "\n\n".join(tables)
 
@@ -508,14 +511,17 @@ def verdict_reading(spec: dict, budget: str) -> str:
     return spec["budgets"][budget].get("verdict_reading", "final")
 
 
-def reading_table(spec: dict, budget: str, source: str, reading: str, claim: str | None) -> str:
+def reading_table(
+    spec: dict, budget: str, source: str, reading: str, claim: str | None, run: dict | None = None
+) -> str:
     """One reading's verdict table (`verdict.format_verdict`), its groups in the paper's
-    order; raises ConfigError when the run lacks the baseline or has values not swept."""
+    order; raises ConfigError when the run lacks the baseline or has values not swept.
+    `run` is `aggregate.read_run(source)` when already read, None to read it here."""
     from jaxrl_hb.verdict import format_verdict, source_evidence, verdict_rows
 
     _, _, sweep, _ = budget_plan(spec, budget)
     name = next(iter(sweep))  # experiments sweep one field
-    evidence = source_evidence(source, reading)
+    evidence = source_evidence(source, reading, run)
     positions = [paper_position(spec, budget, e["values"].get(name)) for e in evidence]
     if None in positions:
         value = evidence[positions.index(None)]["values"].get(name)

@@ -243,9 +243,10 @@ def late_start(run: dict) -> float:
     return LATE_FRACTION * total
 
 
-def source_evidence(source: str, reading: str = "final") -> list[dict]:
+def source_evidence(source: str, reading: str = "final", run: dict | None = None) -> list[dict]:
     """The groups' evidence under `reading` from a run directory (or a kept record) or,
-    for the final reading only, a summary.csv."""
+    for the final reading only, a summary.csv. `run` is `aggregate.read_run(source)` when
+    the caller has read it already (a verdict draws both readings from one read)."""
     from jaxrl_hb.aggregate import read_eval, read_run
 
     if reading not in READINGS:
@@ -256,7 +257,7 @@ def source_evidence(source: str, reading: str = "final") -> list[dict]:
         if not os.path.isfile(source):
             raise ConfigError(f"summary {source!r} does not exist")
         return summary_evidence(source)
-    run = read_run(source)
+    run = run if run is not None else read_run(source)
     if reading == "late":
         return group_evidence(run["groups"], run["by_lane"], None, late_start(run))
     eval_data, _ = read_eval(source, run["records"])

@@ -467,3 +467,5 @@ def test_late_evals_means_each_lanes_evaluations_after_a_step(sweep_dir):
     first = run["groups"][0]  # gamma 0.9, seeds 0-2
     assert late_means(run["by_lane"], first.lanes, 600) == [10.0, 20.0, 30.0]
     assert late_means(run["by_lane"], first.lanes, 0) == [7.5, 17.5, 27.5]
+    # After the last evaluation no lane has one: none is averaged (no NaN means).
+    assert late_means(run["by_lane"], first.lanes, 1000) == []

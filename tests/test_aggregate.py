@@ -469,3 +469,18 @@ def test_late_evals_means_each_lanes_evaluations_after_a_step(sweep_dir):
     assert late_means(run["by_lane"], first.lanes, 0) == [7.5, 17.5, 27.5]
     # After the last evaluation no lane has one: none is averaged (no NaN means).
     assert late_means(run["by_lane"], first.lanes, 1000) == []
+
+
+def test_tail_metrics_average_each_lanes_last_steps(sweep_dir):
+    # benchmarks/tail_metrics.py: the last 200 steps are t = 900 and 1000; gamma 0.9's loss
+    # is 1 + 0.1 s + t / 1000 (mean 2.05 over t and seeds), q_mean 0.5 s (mean 0.5), so
+    # the normalised loss (a ratio of the means) is 2.05 / 0.5^2.
+    from benchmarks.tail_metrics import group_tails
+
+    tails = dict(group_tails(read_run(str(sweep_dir)), 200))
+    first = tails["gamma=0.9 (n=3 seeds)"]
+    assert first["td_loss"] == pytest.approx(2.05)
+    assert first["q_mean"] == pytest.approx(0.5)
+    assert first["normalised_loss"] == pytest.approx(2.05 / 0.25)
+    assert first["episode_length"] == pytest.approx(50.0)
+    assert tails["gamma=0.99 (n=3 seeds)"]["td_loss"] == pytest.approx(3.05)

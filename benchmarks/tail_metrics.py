@@ -19,7 +19,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from jaxrl_hb.aggregate import read_run  # noqa: E402
-from jaxrl_hb.metrics import NORMALISED_LOSS, TD_LOSSES  # noqa: E402
+from jaxrl_hb.metrics import NORMALISED_LOSS, td_loss  # noqa: E402
 
 LANE_METRICS = ("td_loss", "q_mean", "episode_length")
 TAIL_METRICS = ("td_loss", "q_mean", NORMALISED_LOSS, "episode_length")
@@ -33,7 +33,7 @@ def lane_tail(rows: list[dict], last_steps: int) -> dict[str, float]:
     tail = [r for r in rows if r["env_step"] > end - last_steps]
     values: dict[str, list[float]] = {name: [] for name in LANE_METRICS}
     for record in tail:
-        loss = next((record[k] for k in TD_LOSSES if record.get(k) is not None), None)
+        loss = td_loss(record)
         if loss is not None:
             values["td_loss"].append(loss)
         for name in LANE_METRICS[1:]:

@@ -69,9 +69,15 @@ def read_metrics(path: str) -> list[dict]:
     return records
 
 
+def td_loss(record: dict) -> float | None:
+    """The record's TD loss under whichever name its algorithm logs it (TD_LOSSES), or
+    None when it has none (e.g. a chunk before the first update)."""
+    return next((record[k] for k in TD_LOSSES if record.get(k) is not None), None)
+
+
 def with_normalised_loss(record: dict) -> dict:
     """The record, plus `normalised_loss` = TD loss / q_mean^2 when both are logged."""
-    loss = next((record[k] for k in TD_LOSSES if record.get(k) is not None), None)
+    loss = td_loss(record)
     q_mean = record.get("q_mean")
     if loss is not None and q_mean:  # no ratio for a zero or missing mean Q
         record[NORMALISED_LOSS] = loss / q_mean**2

@@ -1,7 +1,7 @@
 """Breakout env steps from inside a jitted `lax.scan`: ordered io_callback vs ALE's XLA FFI.
 
 Random actions, no learner: what each bridge costs per agent step. The io_callback path
-is `jaxrl_hb.host.make_host_step` over `BreakoutHost` (what training uses, with its life
+is `jaxrl_hb.envs.host_bridge.make_host_step` over `BreakoutHost` (what training uses, with its life
 and score bookkeeping); the FFI path is `AtariVectorEnv(...).xla()`'s step threaded
 through the scan by its handle. A plain Python loop over `BreakoutHost.step` is the
 reference. Medians of interleaved repeats.
@@ -22,7 +22,7 @@ import numpy as np  # noqa: E402
 
 from benchmarks.common import hardware, write_result  # noqa: E402
 from jaxrl_hb.envs.atari import BreakoutHost  # noqa: E402
-from jaxrl_hb.host import make_host_step  # noqa: E402
+from jaxrl_hb.envs.host_bridge import make_host_step  # noqa: E402
 
 
 def callback_rate(envs: int, steps: int):

@@ -23,14 +23,14 @@ import numpy as np  # noqa: E402
 
 from benchmarks.common import write_result  # noqa: E402
 from jaxrl_hb.algos import ALGOS  # noqa: E402
-from jaxrl_hb.config import (  # noqa: E402
+from jaxrl_hb.core.trees import Transition  # noqa: E402
+from jaxrl_hb.engine.loop import lane_map  # noqa: E402
+from jaxrl_hb.launch.config import (  # noqa: E402
     from_preset,
     lanes,
     stack_lanes,  # noqa: E402
     validate,
 )
-from jaxrl_hb.loop import lane_map  # noqa: E402
-from jaxrl_hb.types import Transition  # noqa: E402
 
 BATCH = 32
 

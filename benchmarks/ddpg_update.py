@@ -24,9 +24,9 @@ import jax.numpy as jnp  # noqa: E402
 
 from benchmarks.common import hardware, write_result  # noqa: E402
 from jaxrl_hb.algos import ALGOS  # noqa: E402
-from jaxrl_hb.config import from_preset, to_hparams, validate  # noqa: E402
+from jaxrl_hb.core.trees import Transition  # noqa: E402
 from jaxrl_hb.envs.hopper import HopperMJX  # noqa: E402
-from jaxrl_hb.types import Transition  # noqa: E402
+from jaxrl_hb.launch.config import from_preset, to_hparams, validate  # noqa: E402
 
 DEFAULT_VARIANTS = "default,default:batch_size=128,default:batch_size=100,paper"
 

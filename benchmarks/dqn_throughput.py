@@ -28,14 +28,14 @@ from benchmarks.common import write_result  # noqa: E402
 from jaxrl_hb.algos.dqn import recipe  # noqa: E402
 from jaxrl_hb.algos.dqn.agent import make_dqn  # noqa: E402
 from jaxrl_hb.algos.dqn.networks import NatureQNetwork  # noqa: E402
-from jaxrl_hb.config import (  # noqa: E402
+from jaxrl_hb.core.trees import Transition  # noqa: E402
+from jaxrl_hb.envs.atari import BreakoutHost  # noqa: E402
+from jaxrl_hb.launch.config import (  # noqa: E402
     from_preset,
     stack_lanes,  # noqa: E402
     to_hparams,
     validate,
 )
-from jaxrl_hb.envs.atari import BreakoutHost  # noqa: E402
-from jaxrl_hb.types import Transition  # noqa: E402
 
 WARM_STEPS = 2_000  # replay filled before timing; every timed step learns
 

@@ -25,11 +25,12 @@ import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
 from benchmarks.common import hardware, write_result  # noqa: E402
-from jaxrl_hb.config import (  # noqa: E402
+from jaxrl_hb.launch.config import (  # noqa: E402
     allocation,
     from_preset,
     lane_keys,
     lanes,
+    load_run_config,
     stack_lanes,
     validate,
 )
@@ -39,14 +40,14 @@ def build(run_dir: str | None, num_lanes: int):
     """(evaluate, scan_evaluate, agent_state [lanes], eval_keys [lanes], description):
     `evaluate` is `policy.evaluate` (the early-stopping loop), `scan_evaluate` the old
     fixed-length rollout of the same agents."""
-    from jaxrl_hb import checkpoint, rundir
     from jaxrl_hb.algos.ddpg.recipe import build_policy
+    from jaxrl_hb.engine.rollout import make_evaluate
     from jaxrl_hb.envs.hopper import HopperMJX
-    from jaxrl_hb.evaluate import load_agent
-    from jaxrl_hb.rollout import make_evaluate
+    from jaxrl_hb.launch.evaluate import load_agent
+    from jaxrl_hb.store import checkpoint, rundir
 
     if run_dir:
-        config = rundir.load_config(run_dir, "run-dir")
+        config = load_run_config(run_dir, "run-dir")
         lane_configs = lanes(validate(config))[:num_lanes]
     else:
         config = validate(from_preset("default", algo="ddpg", seeds=num_lanes))

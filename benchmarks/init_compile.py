@@ -1,7 +1,7 @@
 """Compile time of the Nature CNN's `init`: flax's lecun_normal against `lecun_normal_1d`.
 
 XLA CPU compiles the truncated-normal sampler of a 4-D conv kernel slowly; the network
-now draws its conv kernels as flat vectors (`jaxrl_hb.networks.lecun_normal_1d`, same
+now draws its conv kernels as flat vectors (`jaxrl_hb.core.networks.lecun_normal_1d`, same
 values). Each repeat builds a fresh jitted `init` of the whole network (1 and 4 lanes,
 vmapped as the trainers do) and times lowering plus compiling; the two kernel inits are
 interleaved and medians reported.
@@ -23,7 +23,7 @@ import jax.numpy as jnp  # noqa: E402
 
 from benchmarks.common import write_result  # noqa: E402
 from jaxrl_hb.algos.dqn.networks import NatureQNetwork
-from jaxrl_hb.networks import lecun_normal_1d  # noqa: E402
+from jaxrl_hb.core.networks import lecun_normal_1d  # noqa: E402
 
 KERNEL_INITS = {
     "flax lecun_normal": nn.initializers.lecun_normal(),

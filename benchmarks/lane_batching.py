@@ -20,7 +20,7 @@ import numpy as np  # noqa: E402
 
 from benchmarks.common import write_result  # noqa: E402
 from benchmarks.dqn_throughput import WARM_STEPS, ours_rate  # noqa: E402
-from jaxrl_hb.config import from_preset, lanes, validate  # noqa: E402
+from jaxrl_hb.launch.config import from_preset, lanes, validate  # noqa: E402
 
 
 def main():

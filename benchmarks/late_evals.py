@@ -1,6 +1,6 @@
 """The swept values of a finished run compared on their periodic evaluations after any step.
 
-The verdicts' "late" reading (`jaxrl_hb.verdict`) averages each seed's evaluations after
+The verdicts' "late" reading (`experiments.runner.verdict`) averages each seed's evaluations after
 two thirds of the run. This prints the same comparison after any `--from-step`: each
 seed's mean of the periodic evaluations after it, then per value the mean and 95% t
 interval over seeds, and the difference from the first (baseline) value with its 95%
@@ -17,8 +17,8 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from jaxrl_hb.aggregate import read_run  # noqa: E402
-from jaxrl_hb.verdict import difference, evidence_of, late_evaluations  # noqa: E402
+from experiments.runner.verdict import difference, evidence_of, late_evaluations  # noqa: E402
+from jaxrl_hb.analysis.aggregate import read_run  # noqa: E402
 
 
 def late_means(by_lane: dict, lanes: tuple, from_step: int) -> list[float]:

@@ -27,8 +27,8 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from benchmarks.common import hardware  # noqa: E402
-from jaxrl_hb.aggregate import bootstrap_ci  # noqa: E402
-from jaxrl_hb.metrics import lanes_of, read_metrics  # noqa: E402
+from jaxrl_hb.analysis.aggregate import bootstrap_ci  # noqa: E402
+from jaxrl_hb.store.metrics import lanes_of, read_metrics  # noqa: E402
 
 ENV_OF = {"ddpg": "hopper", "dqn": "breakout"}
 RESULTS = os.path.join("benchmarks", "results")

@@ -3,7 +3,7 @@
 What the experiments' READMEs quote beside the returns: over the last `--last` env steps
 (default 20k) of each lane, the mean TD loss, mean Q and episode length, then per value
 the mean over its seeds, and the normalised loss (the signal that compares discount
-factors, see `jaxrl_hb.metrics`) as that TD loss over that mean Q squared. A ratio of
+factors, see `jaxrl_hb.store.metrics`) as that TD loss over that mean Q squared. A ratio of
 the means, not a mean of the per-record ratios: a Q that passes near zero in one record
 would swamp the latter.
 
@@ -18,8 +18,8 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from jaxrl_hb.aggregate import read_run  # noqa: E402
-from jaxrl_hb.metrics import NORMALISED_LOSS, td_loss  # noqa: E402
+from jaxrl_hb.analysis.aggregate import read_run  # noqa: E402
+from jaxrl_hb.store.metrics import NORMALISED_LOSS, td_loss  # noqa: E402
 
 LANE_METRICS = ("td_loss", "q_mean", "episode_length")
 TAIL_METRICS = ("td_loss", "q_mean", NORMALISED_LOSS, "episode_length")

@@ -25,8 +25,8 @@ import optax
 
 sys.path.insert(0, os.path.dirname(__file__))
 from jaxrl_hb.algos.ddpg.recipe import build  # noqa: E402
-from jaxrl_hb.config import from_preset, to_hparams, validate  # noqa: E402
-from jaxrl_hb.types import Transition  # noqa: E402
+from jaxrl_hb.core.trees import Transition  # noqa: E402
+from jaxrl_hb.launch.config import from_preset, to_hparams, validate  # noqa: E402
 
 from common import hardware, write_result  # noqa: E402
 

@@ -22,7 +22,7 @@ import numpy as np  # noqa: E402
 
 from benchmarks.common import hardware, write_result  # noqa: E402
 from jaxrl_hb.algos.ddpg.recipe import build
-from jaxrl_hb.config import from_preset, lane_keys, lanes, stack_lanes, validate  # noqa: E402  # noqa: E402
+from jaxrl_hb.launch.config import from_preset, lane_keys, lanes, stack_lanes, validate  # noqa: E402  # noqa: E402
 
 
 def main():

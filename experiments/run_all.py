@@ -15,8 +15,8 @@ import argparse
 import os
 import sys
 
-from jaxrl_hb.config import ConfigError
-from jaxrl_hb.experiment import BUDGETS, record_dir, refresh_readme_table, run_experiment
+from experiments.runner.experiment import BUDGETS, record_dir, refresh_readme_table, run_experiment
+from jaxrl_hb.launch.config import ConfigError
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 # Hopper's sweeps take minutes at the cpu budget, Breakout's take hours: cheapest first,

@@ -48,7 +48,7 @@ def pytest_collection_modifyitems(items):
 @pytest.fixture(scope="session")
 def sweep_and_single(tmp_path_factory):
     """An 8-lane DDPG sweep and the single run equal to its lane 5 (several files use them)."""
-    from jaxrl_hb.run import main
+    from jaxrl_hb.launch.train import main
 
     from helpers import SWEEP, TINY
 

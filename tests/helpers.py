@@ -4,9 +4,9 @@ import jax
 import jax.numpy as jnp
 
 from jaxrl_hb.algos.ddpg.agent import DDPGHParams, make_ddpg
-from jaxrl_hb.buffers import example_transition, make_uniform_buffer
+from jaxrl_hb.engine.loop import Loop, make_jax_env_loop
 from jaxrl_hb.envs.probe import ConstantRewardProbe
-from jaxrl_hb.loop import Loop, make_jax_env_loop
+from jaxrl_hb.replay.uniform import example_transition, make_uniform_buffer
 
 INT_FIELDS = ("learning_starts", "memory_size")
 

@@ -1,4 +1,4 @@
-"""Aggregation of a run's lanes (jaxrl_hb.aggregate) on synthetic run dirs: no training.
+"""Aggregation of a run's lanes (jaxrl_hb.analysis.aggregate) on synthetic run dirs: no training.
 
 The synthetic sweep is 2 gamma values x 3 seeds of a DQN config with curves known in
 closed form, written in the same record layout as run.py (lane, seed, swept values).
@@ -15,8 +15,9 @@ import matplotlib.image
 import numpy as np
 import pytest
 
-from jaxrl_hb import metrics, rundir
-from jaxrl_hb.aggregate import (
+from experiments.runner.eval_table import decimals_for, eval_table
+from experiments.runner.eval_table import main as eval_table_main
+from jaxrl_hb.analysis.aggregate import (
     aggregate_run,
     align_curves,
     bootstrap_ci,
@@ -26,10 +27,9 @@ from jaxrl_hb.aggregate import (
     main,
     read_run,
 )
-from jaxrl_hb.config import RunConfig, lane_values, lanes
-from jaxrl_hb.eval_table import decimals_for, eval_table
-from jaxrl_hb.eval_table import main as eval_table_main
-from jaxrl_hb.metrics import lanes_of
+from jaxrl_hb.launch.config import RunConfig, lane_values, lanes, load_run_config, to_json_dict
+from jaxrl_hb.store import metrics, rundir
+from jaxrl_hb.store.metrics import lanes_of
 
 GAMMAS = (0.9, 0.99)
 SEEDS = 3
@@ -80,7 +80,7 @@ def sweep_records(config, with_eval=True):
 
 
 def write_run(path, config, records):
-    rundir.create(str(path), config)
+    rundir.create(str(path), to_json_dict(config))
     (path / rundir.METRICS_FILE).write_text("".join(json.dumps(r) + "\n" for r in records))
     return path
 
@@ -260,7 +260,7 @@ def test_a_half_logged_last_chunk_is_not_forward_filled(tmp_path):
     # Only lane 0 logged the last chunk, and its line was cut (a run still writing).
     partial = records[: -2 * SEEDS + 1]
     lines = "".join(json.dumps(r) + "\n" for r in partial) + '{"env_step": 11'
-    rundir.create(str(tmp_path / "partial"), config)
+    rundir.create(str(tmp_path / "partial"), to_json_dict(config))
     (tmp_path / "partial" / rundir.METRICS_FILE).write_text(lines)
     by_lane = lanes_of(metrics.read_metrics(str(tmp_path / "partial" / rundir.METRICS_FILE)))
     (first, _) = group_lanes(by_lane)
@@ -351,7 +351,7 @@ def test_aggregate_run_writes_plots_and_summary(sweep_dir):
 def test_finals_come_from_eval_json_when_present(sweep_dir):
     # Per-lane entries as run.py writes them, in another order than the lanes: matched by
     # seed and swept values, not by position.
-    config = rundir.load_config(str(sweep_dir))
+    config = load_run_config(str(sweep_dir))
     entries = [
         {**lane_values(lane, config), "return_mean": 1000.0 * GAMMAS.index(lane.gamma) + lane.seed}
         for lane in lanes(config)

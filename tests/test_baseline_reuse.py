@@ -8,10 +8,7 @@ import shutil
 
 import pytest
 
-from jaxrl_hb import cli, rundir
-from jaxrl_hb.aggregate import SUMMARY_FILE
-from jaxrl_hb.config import ConfigError
-from jaxrl_hb.experiment import (
+from experiments.runner.experiment import (
     MERGED_DIR,
     SECOND_READING,
     baseline_source,
@@ -22,7 +19,11 @@ from jaxrl_hb.experiment import (
     merge_baseline,
     run_argv,
 )
-from jaxrl_hb.metrics import read_metrics
+from jaxrl_hb.analysis.aggregate import SUMMARY_FILE
+from jaxrl_hb.launch import cli
+from jaxrl_hb.launch.config import ConfigError, load_run_config, save_run_config
+from jaxrl_hb.store import rundir
+from jaxrl_hb.store.metrics import read_metrics
 
 EXPERIMENTS = os.path.join(os.path.dirname(__file__), "..", "experiments")
 GAMMA = os.path.join(EXPERIMENTS, "dqn_gamma")
@@ -79,7 +80,7 @@ def _write_run(path, argv, lanes):
     periodic evals, its final games) the metrics rows and the eval.json entry."""
     config, _, _ = cli.parse_args(argv + ["--out", str(path)])
     os.makedirs(path)
-    rundir.save_config(str(path), config)
+    save_run_config(str(path), config)
     rows, entries = [], []
     for lane, (tag, evals, games) in enumerate(lanes):
         for i, value in enumerate(evals):
@@ -116,7 +117,7 @@ def test_merge_puts_the_kept_baseline_lanes_first_and_draws_the_whole_sweep(tmp_
     )
     dest = merge_baseline(str(kept), spec, "long", str(trained), str(tmp_path / MERGED_DIR))
 
-    assert rundir.load_config(dest).sweep == (("gamma", (0.99, 0.9, 0.8)),)
+    assert load_run_config(dest).sweep == (("gamma", (0.99, 0.9, 0.8)),)
     rows = read_metrics(os.path.join(dest, rundir.METRICS_FILE))
     by_lane = {lane: [r for r in rows if r["lane"] == lane] for lane in (0, 1, 2)}
     assert len(rows) == 9  # seed 1 of the kept run is not this 1-seed budget's

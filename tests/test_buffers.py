@@ -3,7 +3,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxrl_hb.buffers import buffer_nbytes, make_uniform_buffer
+from jaxrl_hb.replay.uniform import buffer_nbytes, make_uniform_buffer
 
 
 def _example():

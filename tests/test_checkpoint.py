@@ -3,8 +3,8 @@
 import jax
 import jax.numpy as jnp
 
-from jaxrl_hb import checkpoint
 from jaxrl_hb.envs.hopper import HopperMJX
+from jaxrl_hb.store import checkpoint
 
 from helpers import probe_hparams, probe_trainer
 
@@ -63,8 +63,8 @@ def test_host_checkpoints_of_the_two_loop_layout_migrate_and_restore(tmp_path):
     import sys
 
     from jaxrl_hb.algos.dqn import recipe
-    from jaxrl_hb.config import from_preset, lanes, stack_lanes, validate
     from jaxrl_hb.envs.atari import CountingHost
+    from jaxrl_hb.launch.config import from_preset, lanes, stack_lanes, validate
 
     sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "scripts"))
     from migrate_host_checkpoints import migrate

@@ -7,10 +7,10 @@ import sys
 
 import pytest
 
-from jaxrl_hb import evaluate
-from jaxrl_hb.cli import build_parser
-from jaxrl_hb.run import main
-from jaxrl_hb.video import read_mp4
+from jaxrl_hb.launch import evaluate
+from jaxrl_hb.launch.cli import build_parser
+from jaxrl_hb.launch.train import main
+from jaxrl_hb.store.video import read_mp4
 
 from helpers import TINY, tensorboard_scalars
 
@@ -154,7 +154,7 @@ def test_every_config_field_is_documented_in_help():
 
 
 def test_paper_preset_is_table_ii():
-    from jaxrl_hb.cli import parse_config
+    from jaxrl_hb.launch.cli import parse_config
 
     cfg = parse_config(["--preset", "paper"])
     assert (cfg.actor_lr, cfg.critic_lr, cfg.gamma, cfg.tau) == (1e-3, 1e-3, 0.99, 1e-3)

@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxrl_hb.algos.ddpg.agent import soft_update, td_target
-from jaxrl_hb.types import Transition
+from jaxrl_hb.core.trees import Transition
 
 from helpers import probe_hparams, probe_trainer
 
@@ -179,7 +179,7 @@ def test_update_block_skips_the_discarded_actor_gradient():
 
 
 def test_batch_renorm_normalises_by_batch_then_moves_running_stats_by_momentum():
-    from jaxrl_hb.networks import BatchRenorm
+    from jaxrl_hb.core.networks import BatchRenorm
 
     x = jnp.array([[0.0, 10.0], [2.0, 14.0], [4.0, 18.0]])  # per feature: mean 2/14, var 8/3, 32/3
     layer = BatchRenorm(momentum=0.1, warmup_steps=1, epsilon=0.0)

@@ -8,11 +8,11 @@ import pytest
 
 from jaxrl_hb.algos.dqn.agent import DQNHParams, epsilon_at, make_dqn
 from jaxrl_hb.algos.dqn.networks import MLPQNetwork, NatureQNetwork
-from jaxrl_hb.buffers import make_uniform_buffer
+from jaxrl_hb.core.networks import lecun_normal_1d
+from jaxrl_hb.core.trees import Transition
+from jaxrl_hb.engine.loop import make_jax_env_loop
 from jaxrl_hb.envs.probe import ChainProbe
-from jaxrl_hb.loop import make_jax_env_loop
-from jaxrl_hb.networks import lecun_normal_1d
-from jaxrl_hb.types import Transition
+from jaxrl_hb.replay.uniform import make_uniform_buffer
 
 from helpers import single_lane
 

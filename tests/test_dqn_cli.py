@@ -7,9 +7,9 @@ import sys
 
 import pytest
 
-from jaxrl_hb import evaluate
-from jaxrl_hb.run import main
-from jaxrl_hb.video import read_mp4
+from jaxrl_hb.launch import evaluate
+from jaxrl_hb.launch.train import main
+from jaxrl_hb.store.video import read_mp4
 
 # Runs the CLI end to end (subprocesses or whole runs): `-m "not slow"` skips it.
 pytestmark = pytest.mark.slow
@@ -137,7 +137,7 @@ def test_dqn_bad_input_is_one_line(argv, message, tmp_path, capsys):
 
 
 def test_paper_preset_is_table_i():
-    from jaxrl_hb.cli import parse_config
+    from jaxrl_hb.launch.cli import parse_config
 
     cfg = parse_config(["--algo", "dqn", "--preset", "paper"])
     assert (cfg.lr, cfg.gamma, cfg.explore_steps) == (2.5e-4, 0.99, 800_000)
@@ -147,7 +147,7 @@ def test_paper_preset_is_table_i():
 
 
 def test_data_efficient_preset_is_drq_epsilon():
-    from jaxrl_hb.cli import parse_config
+    from jaxrl_hb.launch.cli import parse_config
 
     cfg = parse_config(["--algo", "dqn", "--preset", "data-efficient"])
     assert (cfg.n_step, cfg.dueling, cfg.augment, cfg.double_dqn) == (10, True, True, True)

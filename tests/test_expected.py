@@ -2,8 +2,9 @@
 
 import dataclasses
 
-from jaxrl_hb import algos, evaluation
-from jaxrl_hb.config import from_preset
+from jaxrl_hb import algos
+from jaxrl_hb.launch import results as evaluation
+from jaxrl_hb.launch.config import from_preset
 
 
 def test_expected_return_is_stated_only_for_the_presets_own_settings(monkeypatch):

@@ -9,9 +9,7 @@ import shutil
 
 import pytest
 
-from jaxrl_hb.cli import parse_args
-from jaxrl_hb.config import lanes, validate, validate_sweep
-from jaxrl_hb.experiment import (
+from experiments.runner.experiment import (
     BUDGETS,
     RECORD_FILES,
     SECOND_READING,
@@ -26,6 +24,8 @@ from jaxrl_hb.experiment import (
     run_argv,
     trained_sweep,
 )
+from jaxrl_hb.launch.cli import parse_args
+from jaxrl_hb.launch.config import lanes, to_json_dict, validate, validate_sweep
 
 # Runs the CLI end to end (subprocesses or whole runs): `-m "not slow"` skips it.
 pytestmark = pytest.mark.slow
@@ -152,9 +152,9 @@ def test_a_changed_experiment_is_not_resumed(tmp_path):
     run = tmp_path / "run"
     argv = run_argv(spec, "smoke", str(run))
     config, _, _ = parse_args(argv)
-    from jaxrl_hb import rundir
+    from jaxrl_hb.store import rundir
 
-    rundir.create(str(run), config)
+    rundir.create(str(run), to_json_dict(config))
     (run / rundir.CHECKPOINT_DIR / "100").mkdir(parents=True)  # looks checkpointed
     assert resumable(str(run), argv)
     other = run_argv(spec, "smoke", str(run)) + ["--tau", "0.5"]
@@ -167,12 +167,12 @@ def test_a_changed_experiment_is_not_resumed(tmp_path):
 
 
 def test_only_a_run_evaluated_at_its_total_steps_counts_as_finished(tmp_path):
-    from jaxrl_hb import rundir
+    from jaxrl_hb.store import rundir
 
     spec = load_spec(os.path.join(ROOT, "ddpg_gamma"))
     config, _, _ = parse_args(run_argv(spec, "smoke", str(tmp_path / "run")))
     run = tmp_path / "run"
-    rundir.create(str(run), config)
+    rundir.create(str(run), to_json_dict(config))
     assert not finished(str(run))  # no eval.json yet
     (run / "summary.csv").write_text("gamma\n")
     for steps, done in [(config.total_steps - 1, False), (config.total_steps, True)]:
@@ -183,8 +183,8 @@ def test_only_a_run_evaluated_at_its_total_steps_counts_as_finished(tmp_path):
 def test_paper_marks_follow_the_sweep_position_at_every_budget():
     """The paper's levels go to the groups at the same sweep position, whatever the values
     at that budget (memory sizes are rescaled); groups of other values get none."""
-    from jaxrl_hb.aggregate import Group
-    from jaxrl_hb.experiment import paper_marks
+    from experiments.runner.experiment import paper_marks
+    from jaxrl_hb.analysis.aggregate import Group
 
     spec = load_spec(os.path.join(ROOT, "dqn_gamma"))
     groups = [Group({"gamma": g}, (i,), (0,)) for i, g in enumerate([0.8, 0.99, 0.5])]

@@ -11,8 +11,10 @@ import subprocess
 
 import pytest
 
-from jaxrl_hb import evaluate, rundir, runlock
-from jaxrl_hb.run import EXIT_WRITE_FAILED, main
+from jaxrl_hb.launch import evaluate
+from jaxrl_hb.launch.train import EXIT_WRITE_FAILED, main
+from jaxrl_hb.store import lock as runlock
+from jaxrl_hb.store import rundir
 
 from helpers import TINY
 
@@ -81,7 +83,7 @@ def _assert_stopped_cleanly(out, kept_step: int, line: str):
 def test_an_injected_enospc_stops_cleanly_and_resume_finishes_bit_identically(
     uninterrupted, tmp_path, monkeypatch, capsys
 ):
-    from jaxrl_hb import checkpoint
+    from jaxrl_hb.store import checkpoint
 
     real_save, calls = checkpoint.save, []
 
@@ -121,7 +123,7 @@ def _fill(directory):
 def test_a_disk_that_fills_mid_run_stops_it_cleanly_and_resume_finishes_it(
     uninterrupted, small_fs, monkeypatch, capsys
 ):
-    from jaxrl_hb import run
+    from jaxrl_hb.launch import train as run
 
     disk = small_fs("32m")
     out = disk / "run"
@@ -195,7 +197,8 @@ def test_a_stale_lock_of_a_killed_run_is_taken_over(tmp_path):
 def test_a_failed_plot_or_video_is_a_warning_and_the_run_finishes(
     uninterrupted, tmp_path, monkeypatch, capsys
 ):
-    from jaxrl_hb import plots, video
+    from jaxrl_hb.analysis import plots
+    from jaxrl_hb.store import video
 
     def broken(*args, **kwargs):
         raise OSError(errno.EIO, os.strerror(errno.EIO))
@@ -214,7 +217,7 @@ def test_a_failed_plot_or_video_is_a_warning_and_the_run_finishes(
 def test_a_failed_metrics_write_stops_cleanly_and_resume_finishes_bit_identically(
     uninterrupted, tmp_path, monkeypatch, capsys
 ):
-    from jaxrl_hb import logging as run_logging
+    from jaxrl_hb.store import writers as run_logging
 
     real_write, writes = run_logging.JsonlWriter.write, []
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from jaxrl_hb.envs.atari import BreakoutHost, CountingHost, host_seeds
-from jaxrl_hb.frame_replay import FrameItem, SlotIndex, frame_buffer_nbytes, make_frame_buffer
+from jaxrl_hb.replay.frames import FrameItem, SlotIndex, frame_buffer_nbytes, make_frame_buffer
 
 
 def _fill(host, buffer, capacity, steps=0, seed=0, actions=None):

@@ -9,9 +9,9 @@ import pytest
 
 from jaxrl_hb.algos.dqn import recipe
 from jaxrl_hb.algos.dqn.recipe import lanes_unrolled
-from jaxrl_hb.config import from_preset, lanes, stack_lanes, validate
 from jaxrl_hb.envs.atari import CountingHost, host_seeds
-from jaxrl_hb.host import make_host_step
+from jaxrl_hb.envs.host_bridge import make_host_step
+from jaxrl_hb.launch.config import from_preset, lanes, stack_lanes, validate
 
 
 def test_ordered_callback_runs_every_step_once_in_order():

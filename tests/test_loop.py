@@ -81,9 +81,9 @@ def test_vmapped_lanes_equal_single_runs():
 
 def _laned_probe_loop(**spec_overrides):
     """The probe DDPG loop on 2 lanes with LoopSpec fields overridden."""
-    from jaxrl_hb.buffers import example_transition, laned_uniform, make_uniform_buffer
+    from jaxrl_hb.engine.loop import LoopSpec, make_loop
     from jaxrl_hb.envs.sides import jax_env_side
-    from jaxrl_hb.loop import LoopSpec, make_loop
+    from jaxrl_hb.replay.uniform import example_transition, laned_uniform, make_uniform_buffer
 
     env, agent, _ = probe_trainer(num_lanes=2)
     buffer = make_uniform_buffer(
@@ -131,7 +131,7 @@ def test_periods_of_several_steps_count_their_updates():
 
 
 def test_the_chained_key_layout_moves_on_only_when_updates_run():
-    from jaxrl_hb.loop import LoopSpec, period_keys
+    from jaxrl_hb.engine.loop import LoopSpec, period_keys
 
     spec = LoopSpec(1, steps_per_period=2, updates_per_period=3, periods_per_chunk=1,
                     key_layout="chained")  # fmt: skip

@@ -4,11 +4,11 @@ import jax
 import pytest
 
 from jaxrl_hb.algos import ALGOS
-from jaxrl_hb.config import from_preset, to_hparams
+from jaxrl_hb.core.trees import tree_nbytes
 from jaxrl_hb.envs.hopper import HopperMJX
-from jaxrl_hb.memory import agent_nbytes
-from jaxrl_hb.run import main
-from jaxrl_hb.types import tree_nbytes
+from jaxrl_hb.launch.config import from_preset, to_hparams
+from jaxrl_hb.launch.preflight import agent_nbytes
+from jaxrl_hb.launch.train import main
 
 
 @pytest.mark.parametrize("algo", ["ddpg", "dqn"])

@@ -9,9 +9,9 @@ import pytest
 
 from jaxrl_hb.algos import ALGOS
 from jaxrl_hb.algos.base import Algorithm
-from jaxrl_hb.config import OWNER, SWEEPABLE_OF, RunConfig, from_preset, validate
-from jaxrl_hb.logging import Progress
-from jaxrl_hb.run import main
+from jaxrl_hb.launch.config import OWNER, SWEEPABLE_OF, RunConfig, from_preset, validate
+from jaxrl_hb.launch.train import main
+from jaxrl_hb.store.writers import Progress
 
 PACKAGE = pathlib.Path(__file__).resolve().parent.parent / "jaxrl_hb"
 
@@ -151,7 +151,7 @@ def test_host_bridge_takes_step_shapes_from_the_env():
     import numpy as np
 
     from jaxrl_hb.envs.base import HostStep
-    from jaxrl_hb.host import make_host_step
+    from jaxrl_hb.envs.host_bridge import make_host_step
 
     class ThreeFloats:
         num_envs, num_actions, obs_shape, obs_dtype = 2, 2, (3,), np.float32
@@ -175,7 +175,7 @@ def test_one_chunk_length_name_and_older_config_files_still_load():
     """Both algorithms count a chunk in periods (`periods_per_chunk`); a config.json from
     before the rename (DDPG's `steps_per_chunk`) loads with its value under the new name,
     and in another algorithm's record the old field (an unused default) is dropped."""
-    from jaxrl_hb.config import from_json_dict, to_json_dict
+    from jaxrl_hb.launch.config import from_json_dict, to_json_dict
 
     ddpg = from_preset("default", algo="ddpg", periods_per_chunk=40)
     dqn = from_preset("default", algo="dqn")

@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from jaxrl_hb.run import main
+from jaxrl_hb.launch.train import main
 
 from helpers import TINY
 
@@ -31,7 +31,7 @@ def _final_params(run_dir):
     """Actor/critic params of a run's latest checkpoint, restored without a template."""
     import orbax.checkpoint as ocp
 
-    from jaxrl_hb import checkpoint
+    from jaxrl_hb.store import checkpoint
 
     manager = checkpoint.make_manager(str(run_dir / "checkpoints"))
     restored = manager.restore(manager.latest_step(), args=ocp.args.StandardRestore())

@@ -8,8 +8,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxrl_hb.engine.rollout import greedy_episodes, make_evaluate
 from jaxrl_hb.envs.base import EnvState, advance_episode_stats, zeros_like_episode_stats
-from jaxrl_hb.rollout import greedy_episodes, make_evaluate
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -9,9 +9,9 @@ import sys
 import numpy as np
 import pytest
 
-from jaxrl_hb.cli import parse_config
-from jaxrl_hb.config import lanes
-from jaxrl_hb.run import main
+from jaxrl_hb.launch.cli import parse_config
+from jaxrl_hb.launch.config import lanes
+from jaxrl_hb.launch.train import main
 
 from helpers import SWEEP, TINY
 
@@ -139,7 +139,7 @@ def test_bad_sweeps_are_one_line_errors(argv, message, tmp_path, capsys):
 
 
 def test_lanes_use_the_most_devices_that_split_them_evenly():
-    from jaxrl_hb.sharding import lane_device_count
+    from jaxrl_hb.core.sharding import lane_device_count
 
     assert [lane_device_count(n, 4) for n in (1, 2, 3, 4, 6, 8, 24)] == [1, 2, 3, 4, 3, 4, 4]
     assert lane_device_count(5, 2) == 1

@@ -9,10 +9,8 @@ import shutil
 import pytest
 from scipy import stats
 
-from jaxrl_hb.aggregate import Group
-from jaxrl_hb.config import ConfigError
-from jaxrl_hb.experiment import SECOND_READING, experiment_verdict, load_spec, main
-from jaxrl_hb.verdict import (
+from experiments.runner.experiment import SECOND_READING, experiment_verdict, load_spec, main
+from experiments.runner.verdict import (
     difference,
     evidence_of,
     group_evidence,
@@ -21,6 +19,8 @@ from jaxrl_hb.verdict import (
     source_evidence,
     summary_evidence,
 )
+from jaxrl_hb.analysis.aggregate import Group
+from jaxrl_hb.launch.config import ConfigError
 
 
 @pytest.mark.parametrize(

@@ -6,7 +6,7 @@ import pytest
 
 from jaxrl_hb.envs.atari import BreakoutHost, BreakoutRGBTwin
 from jaxrl_hb.envs.hopper import load_mj_model
-from jaxrl_hb.video import read_mp4, render_hopper, write_mp4
+from jaxrl_hb.store.video import read_mp4, render_hopper, write_mp4
 
 
 def test_mp4_round_trip_keeps_frames_and_fps(tmp_path):

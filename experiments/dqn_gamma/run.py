@@ -6,7 +6,7 @@ python experiments/dqn_gamma/run.py --budget smoke|cpu|paper
 import os
 import sys
 
-from jaxrl_hb.experiment import main
+from experiments.runner.experiment import main
 
 if __name__ == "__main__":
     sys.exit(main(os.path.dirname(os.path.abspath(__file__))))

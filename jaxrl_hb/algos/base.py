@@ -17,7 +17,7 @@ class Policy(NamedTuple):
     agent_state and keys have a leading [lanes] axis.
     """
 
-    agent: object  # jaxrl_hb.agent.Agent
+    agent: object  # jaxrl_hb.core.agent.Agent
     evaluate: Callable
     record: Callable
 

@@ -15,8 +15,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from jaxrl_hb.core.trees import Transition
 from jaxrl_hb.envs.base import Env, HostStep
-from jaxrl_hb.types import Transition
 
 
 class EpisodeEnds(NamedTuple):

@@ -25,9 +25,9 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from jaxrl_hb.agent import Agent, apply_lr, select_tree
 from jaxrl_hb.algos.ddpg.networks import Actor, Critic, RenormActor, RenormCritic
-from jaxrl_hb.types import PyTree, Transition
+from jaxrl_hb.core.agent import Agent, apply_lr, select_tree
+from jaxrl_hb.core.trees import PyTree, Transition
 
 
 @struct.dataclass

@@ -1,15 +1,15 @@
 """DDPG's own config: the fields only it reads, its presets and its checks.
 
 The fields shared by every algorithm (gamma, learning_starts, memory_size, batch_size,
-num_envs, ...) are in `jaxrl_hb/config.py`; their defaults are this algorithm's.
+num_envs, ...) are in `jaxrl_hb/launch/config.py`; their defaults are this algorithm's.
 """
 
 import functools
 from dataclasses import dataclass
 
 from jaxrl_hb.algos.ddpg.agent import DDPGHParams
+from jaxrl_hb.core.fields import hparams_from, reject, setting
 from jaxrl_hb.envs.hopper import PHYSICS
-from jaxrl_hb.fields import hparams_from, reject, setting
 
 
 @dataclass(frozen=True)

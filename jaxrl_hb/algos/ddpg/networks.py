@@ -5,7 +5,7 @@ from collections.abc import Sequence
 import flax.linen as nn
 import jax.numpy as jnp
 
-from jaxrl_hb.networks import MLP, RenormMLP
+from jaxrl_hb.core.networks import MLP, RenormMLP
 
 
 class Actor(nn.Module):

@@ -7,16 +7,21 @@ from typing import NamedTuple
 
 import jax
 
-from jaxrl_hb.agent import Agent
 from jaxrl_hb.algos.base import Policy, Runtime
 from jaxrl_hb.algos.ddpg.agent import make_ddpg
 from jaxrl_hb.algos.ddpg.config import env_steps_per_chunk, to_hparams
-from jaxrl_hb.buffers import ReplayBuffer, buffer_nbytes, example_transition, make_uniform_buffer
+from jaxrl_hb.core.agent import Agent
+from jaxrl_hb.core.sharding import describe, lane_sharding
+from jaxrl_hb.core.trees import tree_nbytes
+from jaxrl_hb.engine.loop import Loop, make_jax_env_loop
+from jaxrl_hb.engine.rollout import make_evaluate
 from jaxrl_hb.envs.hopper import HopperMJX
-from jaxrl_hb.loop import Loop, make_jax_env_loop
-from jaxrl_hb.rollout import make_evaluate
-from jaxrl_hb.sharding import describe, lane_sharding
-from jaxrl_hb.types import tree_nbytes
+from jaxrl_hb.replay.uniform import (
+    ReplayBuffer,
+    buffer_nbytes,
+    example_transition,
+    make_uniform_buffer,
+)
 
 OBS_DIM, ACTION_DIM = HopperMJX.obs_dim, HopperMJX.action_dim
 
@@ -87,7 +92,7 @@ def hopper_policy(agent: Agent, evaluate: Callable, config, sharding) -> Policy:
 
 def make_hopper_recorder(agent: Agent, config) -> Callable:
     """record(agent_state [lanes], lane, key) -> EpisodeVideo of one greedy Hopper episode."""
-    from jaxrl_hb.video import HOPPER_FRAME_STRIDE, EpisodeVideo, render_hopper
+    from jaxrl_hb.store.video import HOPPER_FRAME_STRIDE, EpisodeVideo, render_hopper
 
     env = HopperMJX(num_envs=1, physics=config.physics)
     rollout = jax.jit(make_evaluate(env, agent, record=lambda state: state.physics.qpos))

@@ -19,8 +19,8 @@ import optax
 from flax import linen as nn
 from flax import struct
 
-from jaxrl_hb.agent import Agent, apply_lr, select_tree
-from jaxrl_hb.types import PyTree, Transition
+from jaxrl_hb.core.agent import Agent, apply_lr, select_tree
+from jaxrl_hb.core.trees import PyTree, Transition
 
 # Adam's epsilon from Dopamine's DQN (1.5e-4, i.e. 0.01 / batch 32): the default 1e-8
 # makes early updates of rarely rewarded Atari Q-values needlessly jumpy.

@@ -1,6 +1,6 @@
 """DQN's own config: the fields only it reads, its presets and its checks.
 
-The fields shared by every algorithm are in `jaxrl_hb/config.py`; the presets here
+The fields shared by every algorithm are in `jaxrl_hb/launch/config.py`; the presets here
 override those whose defaults do not suit Breakout (batch, envs, memory, steps).
 """
 
@@ -8,8 +8,8 @@ import functools
 from dataclasses import dataclass
 
 from jaxrl_hb.algos.dqn.agent import DQNHParams
-from jaxrl_hb.fields import hparams_from, reject, setting
-from jaxrl_hb.frame_replay import window
+from jaxrl_hb.core.fields import hparams_from, reject, setting
+from jaxrl_hb.replay.frames import window
 
 # How DQN lanes share a computation (recipe.lanes_unrolled): auto picks per backend.
 LANE_BATCHING = ("auto", "vmap", "unroll")

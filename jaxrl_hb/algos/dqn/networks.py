@@ -6,7 +6,7 @@ from collections.abc import Callable, Sequence
 import flax.linen as nn
 import jax.numpy as jnp
 
-from jaxrl_hb.networks import MLP, lecun_normal_1d
+from jaxrl_hb.core.networks import MLP, lecun_normal_1d
 
 
 class NatureQNetwork(nn.Module):

@@ -17,6 +17,7 @@ from jaxrl_hb.algos.dqn.agent import make_dqn
 from jaxrl_hb.algos.dqn.augment import random_shift
 from jaxrl_hb.algos.dqn.config import env_steps_per_chunk, to_hparams
 from jaxrl_hb.algos.dqn.networks import NatureQNetwork
+from jaxrl_hb.engine.loop import LoopSpec, lane_map, make_loop
 from jaxrl_hb.envs.atari import (
     ALE_BASE_BYTES,
     ALE_BYTES_PER_ENV,
@@ -27,10 +28,9 @@ from jaxrl_hb.envs.atari import (
     BreakoutHost,
     host_seeds,
 )
+from jaxrl_hb.envs.host_bridge import make_host_step
 from jaxrl_hb.envs.sides import HostCarry, host_env_side
-from jaxrl_hb.frame_replay import FrameItem, frame_buffer_nbytes, laned_frames, make_frame_buffer
-from jaxrl_hb.host import make_host_step
-from jaxrl_hb.loop import LoopSpec, lane_map, make_loop
+from jaxrl_hb.replay.frames import FrameItem, frame_buffer_nbytes, laned_frames, make_frame_buffer
 
 # Evaluation games are seeded half a lane's seed range away from the training games.
 EVAL_SEED_OFFSET = SEEDS_PER_LANE // 2
@@ -274,7 +274,7 @@ def make_breakout_recorder(choose, config, lane_seeds, host_factory):
     """record(agent_state [lanes], lane, key) -> EpisodeVideo of the lane's first eval game
     (the same game as its first `evaluate` episode), at most VIDEO_MAX_STEPS agent steps."""
     from jaxrl_hb.envs.atari import BreakoutRGBTwin
-    from jaxrl_hb.video import EpisodeVideo
+    from jaxrl_hb.store.video import EpisodeVideo
 
     def record(agent_state, lane: int, key):
         one_lane = jax.tree.map(lambda x: x[lane : lane + 1], agent_state)

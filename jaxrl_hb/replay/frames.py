@@ -32,9 +32,9 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from jaxrl_hb.buffers import BufferState, LaneReplay
+from jaxrl_hb.core.trees import Transition
 from jaxrl_hb.envs.atari import FRAME_SHAPE, STACK
-from jaxrl_hb.types import Transition
+from jaxrl_hb.replay.uniform import BufferState, LaneReplay
 
 # Slots t-3 .. t+1: the frames behind one (1-step) transition's obs and next obs.
 WINDOW = STACK + 1

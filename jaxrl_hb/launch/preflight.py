@@ -8,8 +8,8 @@ import os
 import jax
 
 from jaxrl_hb.algos import ALGOS
-from jaxrl_hb.config import ConfigError, RunConfig, allocation, to_hparams
-from jaxrl_hb.types import tree_nbytes
+from jaxrl_hb.core.trees import tree_nbytes
+from jaxrl_hb.launch.config import ConfigError, RunConfig, allocation, to_hparams
 
 MEMORY_FRACTION = 0.8  # of the memory that holds the run's state (RAM on CPU)
 

@@ -8,7 +8,7 @@ import argparse
 import dataclasses
 import sys
 
-from jaxrl_hb.config import (
+from jaxrl_hb.launch.config import (
     ALGO_NAMES,
     DEFAULT_ALGO,
     OWNER,

@@ -9,9 +9,7 @@ import dataclasses
 
 import jax.numpy as jnp
 
-
-class ConfigError(ValueError):
-    """Bad user input; its message is one line naming the field, value and what is allowed."""
+from jaxrl_hb.core.errors import ConfigError
 
 
 def setting(default, help: str, **metadata):

@@ -36,11 +36,11 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from jaxrl_hb.agent import Agent, select_tree
-from jaxrl_hb.buffers import BufferState, LaneReplay, ReplayBuffer, laned_uniform
+from jaxrl_hb.core.agent import Agent, select_tree
+from jaxrl_hb.core.trees import PyTree
 from jaxrl_hb.envs.base import Env
 from jaxrl_hb.envs.sides import EnvSide, EpisodeEnds, jax_env_side
-from jaxrl_hb.types import PyTree
+from jaxrl_hb.replay.uniform import BufferState, LaneReplay, ReplayBuffer, laned_uniform
 
 
 @struct.dataclass

@@ -34,7 +34,7 @@ import os
 import shutil
 import sys
 
-from jaxrl_hb.config import ConfigError
+from jaxrl_hb.launch.config import ConfigError, load_run_config, save_run_config
 
 BUDGETS = ("smoke", "cpu", "long", "paper")
 SPEC_FILE = "experiment.json"
@@ -66,7 +66,7 @@ def load_spec(folder: str) -> dict:
 def check_readings(spec: dict, path: str) -> None:
     """Each budget's verdict_reading, where given, is one of `verdict.READINGS`; checked
     on loading, like paper.expects, so it is fixed before the run's results are seen."""
-    from jaxrl_hb.verdict import READINGS
+    from experiments.runner.verdict import READINGS
 
     for budget in spec["budgets"]:
         reading = verdict_reading(spec, budget)
@@ -81,7 +81,7 @@ def check_expects(spec: dict) -> None:
     """paper.expects, where given, holds one direction (`verdict.DIRECTIONS`) or null per
     value of the experiment's one swept field; checked on loading, so a bad spec stops
     before training, not after it when the verdict is drawn."""
-    from jaxrl_hb.verdict import DIRECTIONS
+    from experiments.runner.verdict import DIRECTIONS
 
     expects = spec["paper"].get("expects")
     if expects is None or not spec["sweep"]:
@@ -143,14 +143,15 @@ def resumable(out: str, argv: list[str]) -> bool:
     A run directory of other settings is not resumed: `jaxrl_hb.run` then refuses to
     overwrite it and names --force, so a changed experiment.json never continues old data.
     """
-    from jaxrl_hb import checkpoint, cli, rundir
+    from jaxrl_hb.launch import cli
+    from jaxrl_hb.store import checkpoint, rundir
 
     if not rundir.is_run_dir(out):
         return False
     if checkpoint.latest_step(os.path.join(out, rundir.CHECKPOINT_DIR)) is None:
         return False
     wanted, _, _ = cli.parse_args(argv)
-    saved = rundir.load_config(out, "out")
+    saved = load_run_config(out, "out")
     # Where the run was written does not change what it learned: a run directory moved
     # or linked into place (e.g. a learning benchmark's run of the same settings) counts.
     return not config_differences(saved, wanted, ignore=("force", "out"))
@@ -168,15 +169,15 @@ def config_differences(a, b, ignore=()) -> list[str]:
 
 def finished(out: str) -> bool:
     """Whether the run in `out` trained to its config's total_steps and wrote eval.json."""
-    from jaxrl_hb import rundir
-    from jaxrl_hb.aggregate import SUMMARY_FILE
+    from jaxrl_hb.analysis.aggregate import SUMMARY_FILE
+    from jaxrl_hb.store import rundir
 
     path = os.path.join(out, rundir.EVAL_FILE)
     if not (os.path.isfile(path) and os.path.isfile(os.path.join(out, SUMMARY_FILE))):
         return False
     with open(path) as f:
         evaluated = json.load(f).get("env_steps", 0)
-    return evaluated >= rundir.load_config(out, "out").total_steps
+    return evaluated >= load_run_config(out, "out").total_steps
 
 
 def run_experiment(folder: str, budget: str, out: str, figures_dir: str, force=False) -> int:
@@ -184,8 +185,9 @@ def run_experiment(folder: str, budget: str, out: str, figures_dir: str, force=F
 
     Returns the training CLI's exit status (0: done; the figures are then in place).
     """
-    from jaxrl_hb import run, rundir
-    from jaxrl_hb.aggregate import SUMMARY_FILE
+    from jaxrl_hb.analysis.aggregate import SUMMARY_FILE
+    from jaxrl_hb.launch import train as run
+    from jaxrl_hb.store import rundir
 
     spec = load_spec(folder)
     if budget not in BUDGETS:
@@ -230,7 +232,8 @@ def baseline_source(folder: str, spec: dict, budget: str, argv: list[str]) -> st
     with the swept field at its baseline value, equal in every field but the seeds, the
     sweep and the run directory. So the reused lanes are the ones this sweep would train.
     """
-    from jaxrl_hb import cli, rundir
+    from jaxrl_hb.launch import cli
+    from jaxrl_hb.store import rundir
 
     name = spec["budgets"][budget].get("baseline_from")
     if not name:
@@ -242,7 +245,7 @@ def baseline_source(folder: str, spec: dict, budget: str, argv: list[str]) -> st
             f"baseline_from={name!r}: {record} holds no finished run; run "
             f"experiments/{name}/run.py --budget {budget} first"
         )
-    kept = rundir.load_config(record, "baseline_from")
+    kept = load_run_config(record, "baseline_from")
     wanted, _, _ = cli.parse_args(argv)
     _, seeds, sweep, _ = budget_plan(spec, budget)
     field, values = next(iter(sweep.items()))
@@ -292,12 +295,12 @@ def merge_baseline(record: str, spec: dict, budget: str, trained: str, dest: str
     Metrics rows and eval.json entries keep their measured values; only the lane index
     and the swept field are written in.
     """
-    from jaxrl_hb import rundir
-    from jaxrl_hb.aggregate import aggregate_run
+    from jaxrl_hb.analysis.aggregate import aggregate_run
+    from jaxrl_hb.store import rundir
 
     _, seeds, sweep, _ = budget_plan(spec, budget)
     field, values = next(iter(sweep.items()))
-    kept, run = rundir.load_config(record, "baseline"), rundir.load_config(trained, "out")
+    kept, run = load_run_config(record, "baseline"), load_run_config(trained, "out")
     sources = [
         LaneSource(
             path=record,
@@ -312,7 +315,7 @@ def merge_baseline(record: str, spec: dict, budget: str, trained: str, dest: str
     ]
 
     os.makedirs(dest, exist_ok=True)
-    rundir.save_config(dest, dataclasses.replace(run, sweep=((field, tuple(values)),)))
+    save_run_config(dest, dataclasses.replace(run, sweep=((field, tuple(values)),)))
     with open(os.path.join(dest, rundir.METRICS_FILE), "w") as f:
         f.writelines(json.dumps(row) + "\n" for row in merged_rows(sources))
     merged_eval = merged_eval_record(sources)
@@ -346,8 +349,8 @@ class LaneSource:
 
     def lanes(self) -> list[list[dict]]:
         """The taken lanes' metrics rows, in lane order, tagged; derived columns dropped."""
-        from jaxrl_hb import rundir
-        from jaxrl_hb.metrics import NORMALISED_LOSS, lanes_of, read_metrics
+        from jaxrl_hb.store import rundir
+        from jaxrl_hb.store.metrics import NORMALISED_LOSS, lanes_of, read_metrics
 
         records = read_metrics(os.path.join(self.path, rundir.METRICS_FILE))
         for row in records:
@@ -361,7 +364,7 @@ class LaneSource:
 
     def eval_record(self) -> dict:
         """The run's eval.json, as written."""
-        from jaxrl_hb import rundir
+        from jaxrl_hb.store import rundir
 
         with open(os.path.join(self.path, rundir.EVAL_FILE)) as f:
             return json.load(f)
@@ -405,8 +408,8 @@ def record_dir(figures_dir: str, budget: str) -> str:
 def keep_record(out: str, dest: str) -> None:
     """Copy the run's RECORD_FILES (those it has) from `out` into `dest`, its metrics
     gzipped."""
-    from jaxrl_hb import rundir
-    from jaxrl_hb.metrics import compress_copy
+    from jaxrl_hb.store import rundir
+    from jaxrl_hb.store.metrics import compress_copy
 
     os.makedirs(dest, exist_ok=True)
     for name in RECORD_FILES:
@@ -453,7 +456,7 @@ def paper_marks(spec: dict, budget: str, groups) -> list[tuple[int, float, str]]
 def beside_paper(folder: str, budget: str, run_dir: str, path: str) -> str:
     """The run's greedy return curves (mean and 95% CI per swept value) with the paper's
     reported levels dashed in the same colours and its claim as the caption; -> path."""
-    from jaxrl_hb.aggregate import plot_returns, return_curves
+    from jaxrl_hb.analysis.aggregate import plot_returns, return_curves
 
     spec = load_spec(folder)
     run = return_curves(run_dir)
@@ -481,8 +484,8 @@ def experiment_verdict(folder: str, budget: str, source: str) -> str | None:
     so the baseline is the paper's first value and each group meets its own entry of
     paper.expects.
     """
-    from jaxrl_hb.aggregate import read_run
-    from jaxrl_hb.verdict import READINGS
+    from experiments.runner.verdict import READINGS
+    from jaxrl_hb.analysis.aggregate import read_run
 
     spec = load_spec(folder)  # checks paper.expects and verdict_reading
     _, _, sweep, _ = budget_plan(spec, budget)
@@ -517,7 +520,7 @@ def reading_table(
     """One reading's verdict table (`verdict.format_verdict`), its groups in the paper's
     order; raises ConfigError when the run lacks the baseline or has values not swept.
     `run` is `aggregate.read_run(source)` when already read, None to read it here."""
-    from jaxrl_hb.verdict import format_verdict, source_evidence, verdict_rows
+    from experiments.runner.verdict import format_verdict, source_evidence, verdict_rows
 
     _, _, sweep, _ = budget_plan(spec, budget)
     name = next(iter(sweep))  # experiments sweep one field

@@ -6,17 +6,12 @@ updates and wall_time; each agent metric its update returned; `eval_return` when
 periodic evaluation ran; and in a sweep `lane` plus the lane's seed and swept values.
 """
 
-import dataclasses
 import gzip
 import itertools
 import json
 import os
 import shutil
 
-from jaxrl_hb.config import RunConfig
-
-# A sweep lane's records carry its seed and swept values under their config names.
-CONFIG_FIELDS = frozenset(f.name for f in dataclasses.fields(RunConfig))
 # The TD loss of the value network, as each algorithm's update names it.
 TD_LOSSES = ("critic_loss", "loss")
 # Derived on reading (not stored): the TD loss over the squared mean value, the squared
@@ -97,8 +92,19 @@ def lanes_of(records: list[dict]) -> dict[int, list[dict]]:
     return by_lane
 
 
+def lane_values_of(record: dict) -> dict:
+    """A sweep lane's seed and swept values, as its record carries them: the fields written
+    after `lane` (the launcher adds lane, seed, the swept fields in sweep order, then
+    wall_time). {} for a single run's record, which carries none."""
+    keys = list(record)
+    if "lane" not in keys:
+        return {}
+    after = keys[keys.index("lane") + 1 :]
+    return {k: record[k] for k in after if k != "wall_time"}
+
+
 def lane_label(record: dict) -> str:
     """What sets a lane apart, from one of its records: its config values (seed and swept
     fields), e.g. "seed=1, gamma=0.9"; "run" for a single run, whose records carry none."""
-    values = {k: v for k, v in record.items() if k in CONFIG_FIELDS}
+    values = lane_values_of(record)
     return ", ".join(f"{k}={v}" for k, v in values.items()) or "run"

@@ -49,7 +49,7 @@ import os
 import numpy as np
 from scipy import stats
 
-from jaxrl_hb.config import ConfigError
+from jaxrl_hb.launch.config import ConfigError
 
 DIRECTIONS = ("below", "above", "same")
 CONFIDENCE = 0.95
@@ -86,7 +86,7 @@ def evidence_of(values: dict, sample, unit: str) -> dict:
 
 def late_evaluations(rows: list[dict], late_from: float) -> list[float]:
     """One lane's periodic greedy evaluations (eval_return) after env step `late_from`."""
-    from jaxrl_hb.eval_table import lane_evals
+    from experiments.runner.eval_table import lane_evals
 
     return [value for step, value in lane_evals(rows).items() if step > late_from]
 
@@ -106,7 +106,7 @@ def group_evidence(
 ) -> list[dict]:
     """`evidence_of` each group's final greedy returns, or with `late_from` (an env step)
     its late reading (see the module docstring)."""
-    from jaxrl_hb.aggregate import group_finals
+    from jaxrl_hb.analysis.aggregate import group_finals
 
     if late_from is not None:
         return [late_group_evidence(group, by_lane, late_from) for group in groups]
@@ -247,7 +247,7 @@ def source_evidence(source: str, reading: str = "final", run: dict | None = None
     """The groups' evidence under `reading` from a run directory (or a kept record) or,
     for the final reading only, a summary.csv. `run` is `aggregate.read_run(source)` when
     the caller has read it already (a verdict draws both readings from one read)."""
-    from jaxrl_hb.aggregate import read_eval, read_run
+    from jaxrl_hb.analysis.aggregate import read_eval, read_run
 
     if reading not in READINGS:
         raise ConfigError(f"verdict_reading={reading!r} is invalid: use one of {list(READINGS)}")

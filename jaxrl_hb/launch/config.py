@@ -17,7 +17,8 @@ import jax
 import jax.numpy as jnp
 
 from jaxrl_hb.algos import ALGOS
-from jaxrl_hb.fields import ConfigError, flag, hparam_names, hparams_from, reject, setting
+from jaxrl_hb.core.errors import ConfigError
+from jaxrl_hb.core.fields import flag, hparam_names, hparams_from, reject, setting
 
 # Each algorithm with the env it trains on.
 ENV_OF = {name: algorithm.env for name, algorithm in ALGOS.items()}
@@ -229,6 +230,26 @@ def from_json_dict(data: dict) -> RunConfig:
     if unknown:
         raise ConfigError(f"config.json has unknown fields {unknown}")
     return RunConfig(**{k: _tuples(v) for k, v in data.items()})
+
+
+def load_run_config(path: str, flag: str = "resume") -> RunConfig:
+    """The config of an existing run directory, or a one-line ConfigError saying why not.
+
+    flag: the argument that named the directory, for the message.
+    """
+    from jaxrl_hb.store import rundir
+
+    data = rundir.read_config(path, flag)
+    try:
+        return from_json_dict(data)
+    except TypeError as err:
+        raise ConfigError(f"{flag}={path!r}: {rundir.CONFIG_FILE} is corrupt ({err})") from None
+
+
+def save_run_config(path: str, config: RunConfig) -> None:
+    """Write `config` as the run directory's config.json."""
+
+    save_run_config(path, to_json_dict(config))
 
 
 def renamed_fields(data: dict) -> dict:

@@ -10,7 +10,7 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
-from jaxrl_hb.agent import Agent
+from jaxrl_hb.core.agent import Agent
 from jaxrl_hb.envs.base import Env
 
 

@@ -14,7 +14,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from jaxrl_hb.types import PyTree, Transition
+from jaxrl_hb.core.trees import PyTree, Transition
 
 
 @struct.dataclass

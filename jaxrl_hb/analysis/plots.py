@@ -7,7 +7,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from jaxrl_hb.metrics import PLOTTED_METRICS, lane_label, lanes_of  # noqa: E402
+from jaxrl_hb.store.metrics import PLOTTED_METRICS, lane_label, lanes_of  # noqa: E402
 
 
 def series(records: list[dict], key: str):

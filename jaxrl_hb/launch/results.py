@@ -6,7 +6,7 @@ import dataclasses
 import numpy as np
 
 from jaxrl_hb.algos import ALGOS
-from jaxrl_hb.config import RunConfig, from_preset, lane_values
+from jaxrl_hb.launch.config import RunConfig, from_preset, lane_values
 
 # Fields that change where a run goes or what it records, not what it learns.
 _NOT_LEARNING = (

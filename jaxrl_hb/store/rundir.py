@@ -5,8 +5,8 @@ import os
 import shutil
 import tempfile
 
-from jaxrl_hb.config import ConfigError, RunConfig, from_json_dict, to_json_dict
-from jaxrl_hb.runlock import LOCK_FILE
+from jaxrl_hb.core.errors import ConfigError
+from jaxrl_hb.store.lock import LOCK_FILE
 
 CONFIG_FILE = "config.json"
 METRICS_FILE = "metrics.jsonl"
@@ -17,7 +17,8 @@ TENSORBOARD_DIR = "tensorboard"
 VIDEOS_DIR = "videos"
 
 
-def default_out(config: RunConfig) -> str:
+def default_out(config) -> str:
+    """runs/<algo>-<env>-<preset>-seed<seed> of a run config."""
     return os.path.join("runs", f"{config.algo}-{config.env}-{config.preset}-seed{config.seed}")
 
 
@@ -43,7 +44,7 @@ def check_out(path: str, force: bool) -> None:
         )
 
 
-def create(path: str, config: RunConfig) -> None:
+def create(path: str, config: dict) -> None:
     """Make a fresh run directory (clearing a forced old run, but not the lock this run
     holds on it) and write config.json."""
     if is_run_dir(path):
@@ -53,7 +54,7 @@ def create(path: str, config: RunConfig) -> None:
                 shutil.rmtree(target) if os.path.isdir(target) else os.remove(target)
     os.makedirs(path, exist_ok=True)
     with open(os.path.join(path, CONFIG_FILE), "w") as f:
-        json.dump(to_json_dict(config), f, indent=2)
+        json.dump(config, f, indent=2)
 
 
 def write_json(path: str, data: dict) -> None:
@@ -63,8 +64,9 @@ def write_json(path: str, data: dict) -> None:
     os.replace(tmp, path)  # atomic: a reader never sees half a file
 
 
-def load_config(path: str, flag: str = "resume") -> RunConfig:
-    """The config of an existing run directory, or a one-line ConfigError saying why not.
+def read_config(path: str, flag: str = "resume") -> dict:
+    """The config.json record of an existing run directory, or a one-line ConfigError
+    saying why not (`launch.config.load_run_config` makes it a config).
 
     flag: the argument that named the directory, for the message.
     """
@@ -75,13 +77,16 @@ def load_config(path: str, flag: str = "resume") -> RunConfig:
         raise ConfigError(f"{flag}={path!r} is not a run directory (no {CONFIG_FILE})")
     try:
         with open(config_path) as f:
-            return from_json_dict(json.load(f))
-    except (json.JSONDecodeError, TypeError) as err:
+            data = json.load(f)
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise ConfigError(f"{flag}={path!r}: {CONFIG_FILE} is corrupt ({err})") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{flag}={path!r}: {CONFIG_FILE} is corrupt (not a JSON object)")
+    return data
 
 
-def save_config(path: str, config: RunConfig) -> None:
-    write_json(os.path.join(path, CONFIG_FILE), to_json_dict(config))
+def save_config(path: str, config: dict) -> None:
+    write_json(os.path.join(path, CONFIG_FILE), config)
 
 
 def truncate_metrics(path: str, last_env_step: int) -> list[dict]:
@@ -90,7 +95,7 @@ def truncate_metrics(path: str, last_env_step: int) -> list[dict]:
     Records written after the checkpoint belong to chunks that the resumed run redoes; a
     line cut by a kill -9 ends what is kept, since everything after it is redone too.
     """
-    from jaxrl_hb.metrics import read_metrics, records_until
+    from jaxrl_hb.store.metrics import read_metrics, records_until
 
     metrics_path = os.path.join(path, METRICS_FILE)
     if not os.path.exists(metrics_path):

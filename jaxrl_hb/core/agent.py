@@ -8,7 +8,7 @@ import chex
 import jax
 import jax.numpy as jnp
 
-from jaxrl_hb.types import PyTree
+from jaxrl_hb.core.trees import PyTree
 
 
 class Agent(NamedTuple):

@@ -5,7 +5,7 @@ periodic evaluation (`eval_return`, every `--every` env steps), each cell the me
 the value's seeds at that step; the last column is the final return that summary.csv
 gives (the greedy evaluation after training, eval.json, when there is one).
 
-    python -m jaxrl_hb.eval_table RUN_DIR [--every 30000] [--seeds]
+    python -m experiments.runner.eval_table RUN_DIR [--every 30000] [--seeds]
 
 With --seeds every cell also lists the seeds' own values, in seed order.
 """
@@ -15,8 +15,8 @@ import sys
 
 import numpy as np
 
-from jaxrl_hb.aggregate import EXIT_BAD_INPUT, Group, group_finals, read_eval, read_run
-from jaxrl_hb.config import ConfigError
+from jaxrl_hb.analysis.aggregate import EXIT_BAD_INPUT, Group, group_finals, read_eval, read_run
+from jaxrl_hb.launch.config import ConfigError
 
 EVAL_KEY = "eval_return"
 # An Atari env_step is an agent step (4 emulator frames), as the experiments call it.
@@ -103,7 +103,7 @@ def eval_table(run_dir: str, every: int | None = None, with_seeds: bool = False)
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m jaxrl_hb.eval_table",
+        prog="python -m experiments.runner.eval_table",
         description="Print a run's periodic greedy evaluations as a markdown table: "
         "mean over seeds per swept value and evaluation step, then the final return.",
     )

@@ -12,7 +12,7 @@ import json
 import os
 import socket
 
-from jaxrl_hb.fields import ConfigError
+from jaxrl_hb.core.errors import ConfigError
 
 LOCK_FILE = "run.lock"
 UNKNOWN_OWNER = {"pid": "?", "host": "?"}  # a holder whose lock file is not yet written

@@ -1,0 +1,152 @@
+"""CLI: `python -m jaxrl_hb.evaluate RUN_DIR [--step N] [--episodes K] [--no-video]`.
+
+Greedy episodes of every lane from a run's latest (or chosen) checkpoint, and a video of
+one episode. Only the agent is read from the checkpoint (never the replay), and nothing
+the training wrote is touched: results go to RUN_DIR/evaluations/step_<N>/ as eval.json
+and lane<L>.mp4. With the run's own episode count, the returns at the final checkpoint
+are the ones in the run's eval.json (same keys, same games).
+"""
+
+import argparse
+import dataclasses
+import os
+import sys
+
+from jaxrl_hb.launch.config import ConfigError, RunConfig, load_run_config, validate, validate_sweep
+
+EXIT_BAD_INPUT = 2
+EVALUATIONS_DIR = "evaluations"
+
+
+def parse_args(argv):
+    parser = argparse.ArgumentParser(
+        prog="python -m jaxrl_hb.evaluate",
+        description="Evaluate a run's checkpoint greedily and record a video.",
+    )
+    parser.add_argument("run_dir", help="a run directory written by `python -m jaxrl_hb.run`")
+    parser.add_argument("--step", type=int, help="checkpoint env step (default: the latest)")
+    parser.add_argument("--episodes", type=int, help="episodes per lane (default: the run's)")
+    parser.add_argument("--video-lane", type=int, default=0, help="lane to film (default 0)")
+    parser.add_argument("--no-video", action="store_true", help="skip the video")
+    return parser.parse_args(argv)
+
+
+@dataclasses.dataclass(frozen=True)
+class EvalPlan:
+    config: RunConfig  # the run's config, with --episodes applied
+    lanes: tuple
+    run_dir: str
+    step: int
+    video_lane: int | None  # None: no video
+    out_dir: str
+
+
+def prepare(argv) -> EvalPlan:
+    """Check every input (run dir, config, checkpoint step, lane) before building anything."""
+    from jaxrl_hb.store import checkpoint, rundir
+    from jaxrl_hb.store import lock as runlock
+
+    args = parse_args(argv)
+    config = load_run_config(args.run_dir, flag="run_dir")
+    if args.episodes is not None:
+        if args.episodes < 1:
+            raise ConfigError(f"episodes={args.episodes} must be >= 1")
+        config = dataclasses.replace(config, eval_episodes=args.episodes)
+    lanes = tuple(validate_sweep(validate(config)))
+    checkpoints = os.path.join(args.run_dir, rundir.CHECKPOINT_DIR)
+    steps = checkpoint.finished_steps(checkpoints)
+    if not steps:
+        raise ConfigError(f"run_dir={args.run_dir!r} has no finished checkpoint to evaluate")
+    step = steps[-1] if args.step is None else args.step
+    if step not in steps:
+        owner = runlock.holder(args.run_dir)
+        if owner is not None and any(n.startswith(f"{step}.") for n in os.listdir(checkpoints)):
+            raise ConfigError(
+                f"step={step}: that checkpoint is still being written by the live run (pid "
+                f"{owner['pid']} on {owner['host']}); evaluate it once it is finished"
+            )
+        raise ConfigError(f"step={step} has no checkpoint in {checkpoints} (there are {steps})")
+    if not 0 <= args.video_lane < len(lanes):
+        raise ConfigError(
+            f"video-lane={args.video_lane} is not a lane of this run (0..{len(lanes) - 1})"
+        )
+    return EvalPlan(
+        config=config,
+        lanes=lanes,
+        run_dir=args.run_dir,
+        step=step,
+        video_lane=None if args.no_video else args.video_lane,
+        out_dir=os.path.join(args.run_dir, EVALUATIONS_DIR, f"step_{step}"),
+    )
+
+
+def load_agent(policy, lanes, hparams, run_dir: str, step: int):
+    """The agent state [lanes] of checkpoint `step`, or a one-line ConfigError."""
+    import jax
+
+    from jaxrl_hb.launch.config import lane_keys
+    from jaxrl_hb.store import checkpoint, rundir
+
+    train_keys, _ = lane_keys(list(lanes))
+    template = jax.jit(jax.vmap(policy.agent.init))(train_keys, hparams)
+    try:
+        agent_state, _ = checkpoint.restore_agent(
+            os.path.join(run_dir, rundir.CHECKPOINT_DIR), step, template
+        )
+    except Exception as err:  # orbax raises many types for corrupt or mismatched files
+        raise ConfigError(
+            f"run_dir={run_dir!r}: checkpoint {step} cannot be read as this config's agent "
+            f"({checkpoint.describe_error(err)})"
+        ) from None
+    return agent_state
+
+
+def evaluate_run(plan: EvalPlan, say=print) -> dict:
+    """Run the plan: eval.json (and a video) under plan.out_dir; returns the eval result."""
+    import numpy as np
+
+    from jaxrl_hb.algos import ALGOS
+    from jaxrl_hb.launch.config import allocation, lane_keys, stack_lanes
+    from jaxrl_hb.launch.results import eval_result
+    from jaxrl_hb.store import rundir
+    from jaxrl_hb.store.video import write_mp4
+
+    config, lanes = plan.config, list(plan.lanes)
+    shared = allocation(config)
+    policy = ALGOS[config.algo].build_policy(shared, lanes)
+    agent_state = load_agent(policy, lanes, stack_lanes(lanes), plan.run_dir, plan.step)
+    _, eval_keys = lane_keys(lanes)
+    say(
+        f"evaluating checkpoint {plan.step:,}: {config.eval_episodes} greedy episodes x "
+        f"{len(lanes)} lanes..."
+    )
+    returns, lengths = (np.asarray(x) for x in policy.evaluate(agent_state, eval_keys))
+    result = {"checkpoint_step": plan.step, **eval_result(config, lanes, returns, lengths)}
+    os.makedirs(plan.out_dir, exist_ok=True)
+    if plan.video_lane is not None:
+        lane = plan.video_lane
+        video = policy.record(agent_state, lane, eval_keys[lane])
+        path = write_mp4(video.frames, os.path.join(plan.out_dir, f"lane{lane}.mp4"), video.fps)
+        result["video"] = {
+            "path": path,
+            "lane": lane,
+            "return": video.score,
+            "length": video.length,
+            "frames": int(len(video.frames)),
+        }
+        say(f"video of lane {lane}: return {video.score:.1f}, {video.length} steps -> {path}")
+    rundir.write_json(os.path.join(plan.out_dir, rundir.EVAL_FILE), result)
+    say(
+        f"greedy return {result['return_mean']:.1f} +- {result['return_std']:.1f} -> "
+        f"{os.path.join(plan.out_dir, rundir.EVAL_FILE)}"
+    )
+    return result
+
+
+def main(argv=None) -> int:
+    try:
+        evaluate_run(prepare(argv))
+    except ConfigError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    return 0

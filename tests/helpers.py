@@ -3,9 +3,10 @@
 import jax
 import jax.numpy as jnp
 
-from jaxrl_hb.algos.ddpg.agent import DDPGHParams, make_ddpg
+from jaxrl_hb.algos.ddpg.agent import make_ddpg
 from jaxrl_hb.engine.loop import Loop, make_jax_env_loop
 from jaxrl_hb.envs.probe import ConstantRewardProbe
+from jaxrl_hb.launch.config import hparams_class
 from jaxrl_hb.replay.uniform import example_transition, make_uniform_buffer
 
 INT_FIELDS = ("learning_starts", "memory_size")
@@ -39,7 +40,7 @@ TINY = [
 SWEEP = ["--gamma", "0.99,0.9", "--memory-size", "500,1000", "--seeds", "2"]
 
 
-def probe_hparams(**overrides) -> DDPGHParams:
+def probe_hparams(**overrides):
     values = dict(
         gamma=0.9,
         tau=0.05,
@@ -52,7 +53,7 @@ def probe_hparams(**overrides) -> DDPGHParams:
         target_noise_clip=0.5,
     )
     values.update(overrides)
-    return DDPGHParams(
+    return hparams_class("ddpg")(
         **{
             k: jnp.asarray(v, jnp.int32 if k in INT_FIELDS else jnp.float32)
             for k, v in values.items()

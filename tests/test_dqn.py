@@ -6,18 +6,19 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxrl_hb.algos.dqn.agent import DQNHParams, epsilon_at, make_dqn
+from jaxrl_hb.algos.dqn.agent import epsilon_at, make_dqn
 from jaxrl_hb.algos.dqn.networks import MLPQNetwork, NatureQNetwork
 from jaxrl_hb.core.networks import lecun_normal_1d
 from jaxrl_hb.core.trees import Transition
 from jaxrl_hb.engine.loop import make_jax_env_loop
 from jaxrl_hb.envs.probe import ChainProbe
+from jaxrl_hb.launch.config import hparams_class
 from jaxrl_hb.replay.uniform import make_uniform_buffer
 
 from helpers import single_lane
 
 
-def dqn_hparams(**overrides) -> DQNHParams:
+def dqn_hparams(**overrides):
     values = dict(
         gamma=0.9,
         lr=1e-3,
@@ -30,7 +31,7 @@ def dqn_hparams(**overrides) -> DQNHParams:
     )
     values.update(overrides)
     ints = ("explore_steps", "learning_starts", "memory_size", "target_update_every")
-    return DQNHParams(
+    return hparams_class("dqn")(
         **{k: jnp.asarray(v, jnp.int32 if k in ints else jnp.float32) for k, v in values.items()}
     )
 

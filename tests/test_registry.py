@@ -9,7 +9,19 @@ import pytest
 
 from jaxrl_hb.algos import ALGOS
 from jaxrl_hb.algos.base import Algorithm
-from jaxrl_hb.launch.config import OWNER, SWEEPABLE_OF, RunConfig, from_preset, validate
+from jaxrl_hb.core.errors import ConfigError
+from jaxrl_hb.launch.config import (
+    OWNER,
+    RUN_CONFIGS,
+    SWEEPABLE_OF,
+    RunConfig,
+    from_json_dict,
+    from_preset,
+    hparams_class,
+    to_hparams,
+    to_json_dict,
+    validate,
+)
 from jaxrl_hb.launch.train import main
 from jaxrl_hb.store.writers import Progress
 
@@ -101,13 +113,22 @@ def test_every_registry_entry_is_complete_and_owns_its_fields():
         assert "default" in algorithm.presets and "paper" in algorithm.presets
         config = validate(from_preset("default", algo=name))
         assert config.env == algorithm.env
-        # Its own settings are fields of the one RunConfig, owned by it alone.
+        # Its run config is the shared fields plus its own settings, owned by it alone.
         own = {f.name for f in dataclasses.fields(algorithm.settings)}
-        assert own <= {f.name for f in dataclasses.fields(RunConfig)}
+        shared = {f.name for f in dataclasses.fields(RunConfig)}
+        assert {f.name for f in dataclasses.fields(RUN_CONFIGS[name])} == shared | own
+        assert type(config) is RUN_CONFIGS[name] and isinstance(config, RunConfig)
         assert {field for field, owner in OWNER.items() if owner == name} == own
-        # Its sweepable set is exactly its HParams fields.
-        hparams = {f.name for f in dataclasses.fields(algorithm.hparams)}
+        # Its hyperparameters are exactly its fields declared sweepable, the shared
+        # gamma, learning_starts and memory_size among them, as scalar leaves.
+        hparams = {f.name for f in dataclasses.fields(hparams_class(name))}
         assert set(SWEEPABLE_OF[name]) == hparams
+        assert {"gamma", "learning_starts", "memory_size"} < hparams
+        leaves = dataclasses.asdict(to_hparams(config))
+        assert set(leaves) == hparams
+        for field, leaf in leaves.items():
+            assert leaf.shape == () and str(leaf.dtype) in ("float32", "int32"), field
+            assert leaf == getattr(config, field), field
 
 
 @pytest.mark.parametrize(
@@ -171,18 +192,41 @@ def test_host_bridge_takes_step_shapes_from_the_env():
     np.testing.assert_array_equal(out.reward, [1.0, 1.0])
 
 
-def test_one_chunk_length_name_and_older_config_files_still_load():
-    """Both algorithms count a chunk in periods (`periods_per_chunk`); a config.json from
-    before the rename (DDPG's `steps_per_chunk`) loads with its value under the new name,
-    and in another algorithm's record the old field (an unused default) is dropped."""
-    from jaxrl_hb.launch.config import from_json_dict, to_json_dict
-
+def test_a_config_json_holds_the_shared_fields_and_its_own_algorithm_fields_only():
     ddpg = from_preset("default", algo="ddpg", periods_per_chunk=40)
     dqn = from_preset("default", algo="dqn")
     assert (ddpg.env_steps_per_chunk, dqn.periods_per_chunk) == (40 * ddpg.num_envs, 8)
-    old_ddpg = to_json_dict(ddpg) | {"steps_per_chunk": 40, "periods_per_chunk": 8}
-    assert from_json_dict(old_ddpg) == ddpg
-    old_dqn = to_json_dict(dqn) | {"steps_per_chunk": 250}
-    assert from_json_dict(old_dqn) == dqn
-    with pytest.raises(SystemExit):  # the old flag is gone from the CLI
+    for config, own, other in ((ddpg, "tau", "lr"), (dqn, "lr", "tau")):
+        record = to_json_dict(config)
+        assert own in record and other not in record and "periods_per_chunk" in record
+        assert from_json_dict(record) == config
+        with pytest.raises(ConfigError, match=rf"unknown fields \['{other}'\]"):
+            from_json_dict(record | {other: 0.1})
+    assert RunConfig(algo="dqn", seed=4) == from_json_dict({"algo": "dqn", "seed": 4})
+    with pytest.raises(SystemExit):  # a field no algorithm has is no flag
         main(["--steps-per-chunk", "10", "--total-steps", "100"])
+
+
+@pytest.mark.parametrize(
+    "algo, field, value, message",
+    [
+        ("ddpg", "tau", 0.0, "tau=0.0 is invalid: must be in (0, 1]"),
+        ("ddpg", "adam_beta1", 1.0, "adam-beta1=1.0 is invalid: must be in [0, 1)"),
+        ("ddpg", "batch_renorm_momentum", 1.0, "must be in (0, 1)"),
+        ("ddpg", "critic_lr", 0.0, "critic-lr=0.0 is invalid: must be > 0"),
+        ("ddpg", "target_noise", -0.1, "target-noise=-0.1 is invalid: must be >= 0"),
+        ("ddpg", "policy_delay", 0, "policy-delay=0 is invalid: must be a positive integer"),
+        ("ddpg", "physics", "rk2", "physics='rk2' is invalid: must be one of ['euler-4iter'"),
+        ("dqn", "epsilon_start", 1.5, "epsilon-start=1.5 is invalid: must be in [0, 1]"),
+        ("dqn", "target_update_every", 0, "must be a positive integer"),
+        ("dqn", "chunk_unroll", -1, "must be 0 (auto) or a positive number of periods"),
+        ("dqn", "gamma", 0.0, "gamma=0.0 is invalid: must be in (0, 1]"),
+        ("dqn", "seed", -1, "seed=-1 is invalid: must be a non-negative integer"),
+        ("dqn", "eval_every", -1, "must be 0 (off) or a positive number of chunks"),
+    ],
+)
+def test_each_field_is_checked_by_its_declaration(algo, field, value, message):
+    with pytest.raises(ConfigError) as err:
+        validate(from_preset("default", algo=algo, **{field: value}))
+    assert message in str(err.value), str(err.value)
+    validate(from_preset("default", algo=algo))  # the preset itself passes

@@ -47,8 +47,9 @@ class Algorithm(NamedTuple):
 
     name: str
     env: str  # the env it trains on (--env)
-    settings: type  # frozen dataclass of the fields only this algorithm reads
-    hparams: type  # struct dataclass of its sweepable leaves (field names = config names)
+    # Frozen dataclass of the fields only this algorithm reads; those declared with
+    # sweep=True (and the shared ones) are its hyperparameters (`core.fields.to_hparams`).
+    settings: type
     presets: dict  # preset name -> field overrides
     validate: Callable  # validate(config) -> None, or raise ConfigError (one line)
     env_steps_per_chunk: Callable  # (config) -> env steps per lane in one chunk
@@ -61,8 +62,6 @@ class Algorithm(NamedTuple):
     # (preset, env steps) -> what a healthy run of that preset scores there, measured
     # (BENCHMARKS.md): printed at the end of a run with exactly those settings.
     expected_returns: dict = {}
-    # {old field name: new name} for config.json files written before a rename.
-    renamed_fields: dict = {}
 
 
 def algorithm_from(name: str, env: str, config, recipe) -> Algorithm:
@@ -72,7 +71,6 @@ def algorithm_from(name: str, env: str, config, recipe) -> Algorithm:
         name=name,
         env=env,
         settings=config.Settings,
-        hparams=config.HParams,
         presets=config.PRESETS,
         validate=config.validate,
         env_steps_per_chunk=config.env_steps_per_chunk,
@@ -83,5 +81,4 @@ def algorithm_from(name: str, env: str, config, recipe) -> Algorithm:
         env_nbytes=recipe.env_nbytes,
         memory_settings=recipe.memory_settings,
         expected_returns=getattr(config, "EXPECTED_RETURNS", {}),
-        renamed_fields=getattr(config, "RENAMED_FIELDS", {}),
     )

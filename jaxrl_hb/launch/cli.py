@@ -1,15 +1,17 @@
-"""argparse generated from `RunConfig`: every field becomes a documented flag.
+"""argparse generated from the run configs: every field of any algorithm's becomes a
+documented flag, an algorithm's own marked with its name.
 
 Flags default to None so the preset knows which values the user set explicitly.
 Parse errors print one line (`error: ...`) and exit 2.
 """
 
 import argparse
-import dataclasses
 import sys
 
+from jaxrl_hb.core.fields import help_text as field_help
 from jaxrl_hb.launch.config import (
     ALGO_NAMES,
+    ALL_FIELDS,
     DEFAULT_ALGO,
     OWNER,
     SWEEPABLE,
@@ -56,7 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     defaults = {algo: from_preset("default", algo=algo) for algo in ALGO_NAMES}
-    for f in dataclasses.fields(RunConfig):
+    for f in ALL_FIELDS:
         if f.name == "sweep":  # built from comma lists given to sweepable flags
             continue
         option = "--" + flag(f.name)
@@ -68,12 +70,12 @@ def build_parser() -> argparse.ArgumentParser:
         }
         default = next(iter(values.values()))
         if owner is not None:
-            help_text = f"[{owner} only] {f.metadata['help']} (default: {default})"
+            help_text = f"[{owner} only] {field_help(f)} (default: {default})"
         elif len(set(map(repr, values.values()))) == 1:
-            help_text = f"{f.metadata['help']} (default: {default})"
+            help_text = f"{field_help(f)} (default: {default})"
         else:
             shown = ", ".join(f"{algo} {value}" for algo, value in values.items())
-            help_text = f"{f.metadata['help']} (default: {shown})"
+            help_text = f"{field_help(f)} (default: {shown})"
         if f.name in SWEEPABLE:
             help_text += "; a comma list sweeps it as lanes of one vmap"
             parser.add_argument(

@@ -1,12 +1,16 @@
-"""Typed run configuration: one frozen dataclass whose fields document themselves.
+"""Typed run configuration: one frozen dataclass per algorithm, whose fields document
+themselves.
 
-`RunConfig` is the fields every run has (`RunSettings`) plus each registered algorithm's
-own (`algos/<name>/config.py`), so config.json holds one flat record and the CLI is
-generated from the fields' `metadata["help"]`. Presets and algorithm checks come from
-the registry. `validate` rejects bad input with one line naming the field, the value
-and what is allowed, before anything is compiled or allocated. `to_hparams` turns a
-config into its algorithm's sweepable hyperparameters (array leaves); the rest are
-static settings.
+`RunConfig` holds the fields every run has; each registered algorithm's run config
+(`RUN_CONFIGS[algo]`) is a subclass adding that algorithm's own fields
+(`algos/<name>/config.py`), so a config.json holds the shared fields and its own
+algorithm's only. `RunConfig(algo=..., ...)` builds the run config of that algorithm.
+Every field is declared once (`core.fields.setting`): its flag, help, default, check
+and, if declared with sweep=True, its leaf in the algorithm's hyperparameters.
+Presets and the checks that relate fields come from the registry. `validate` rejects
+bad input with one line naming the field, the value and what is allowed, before
+anything is compiled or allocated. `to_hparams` turns a config into its algorithm's
+sweepable hyperparameters (array leaves); the rest are static settings.
 """
 
 import dataclasses
@@ -17,16 +21,22 @@ import jax
 import jax.numpy as jnp
 
 from jaxrl_hb.algos import ALGOS
+from jaxrl_hb.core import fields
 from jaxrl_hb.core.errors import ConfigError
-from jaxrl_hb.core.fields import flag, hparam_names, hparams_from, reject, setting
+from jaxrl_hb.core.fields import (
+    at_least,
+    check_fields,
+    flag,
+    in_range,
+    positive_integer,
+    reject,
+    setting,
+)
 
 # Each algorithm with the env it trains on.
 ENV_OF = {name: algorithm.env for name, algorithm in ALGOS.items()}
 ALGO_NAMES = tuple(ALGOS)
 DEFAULT_ALGO = ALGO_NAMES[0]
-# Fields that may take a comma list on the CLI: every algorithm's HParams fields.
-SWEEPABLE_OF = {name: hparam_names(algorithm.hparams) for name, algorithm in ALGOS.items()}
-SWEEPABLE = tuple(dict.fromkeys(n for names in SWEEPABLE_OF.values() for n in names))
 PRESET_NAMES = {name: sorted(algorithm.presets) for name, algorithm in ALGOS.items()}
 # Which algorithm owns each field that only one of them reads (the rest are shared).
 OWNER = {
@@ -36,41 +46,78 @@ OWNER = {
 }
 
 
+# What a count of chunks between two events may be.
+EVERY_CHUNKS = at_least(0, "0 (off) or a positive number of chunks")
+
+
 @dataclass(frozen=True)
-class RunSettings:
-    """The fields every run has, whatever the algorithm."""
+class RunConfig:
+    """The fields every run has, whatever the algorithm: the base of every algorithm's
+    run config. `RunConfig(algo=name, ...)` builds `RUN_CONFIGS[name]` (an unknown name:
+    this class, so that `validate` names the bad algo)."""
 
     algo: str = setting(DEFAULT_ALGO, f"algorithm, one of {ALGO_NAMES}")
     env: str = setting("", f"environment, the algorithm's: {ENV_OF}")
     preset: str = setting("default", f"hyperparameter preset of the --algo: {PRESET_NAMES}")
-    total_steps: int = setting(150_000, "env steps to train for, summed over parallel envs")
-    seed: int = setting(0, "PRNG seed of the run (network init, noise, env resets)")
+    total_steps: int = setting(
+        150_000, "env steps to train for, summed over parallel envs", check=positive_integer()
+    )
+    seed: int = setting(
+        0,
+        "PRNG seed of the run (network init, noise, env resets)",
+        check=at_least(0, "a non-negative integer"),
+    )
     out: str = setting("", "run directory (default: runs/<algo>-<env>-<preset>-seed<seed>)")
     force: bool = setting(False, "overwrite an existing run directory")
     # -- learning hyperparameters every algorithm has (sweepable leaves) -------------
-    gamma: float = setting(0.99, "discount factor, in (0, 1]")
-    learning_starts: int = setting(10_000, "env steps of uniform random actions before learning")
+    gamma: float = setting(0.99, "discount factor", sweep=True, check=in_range(0, 1, low_open=True))
+    learning_starts: int = setting(
+        10_000, "env steps of uniform random actions before learning", sweep=True
+    )
+    # Live replay capacity per lane, so sweepable; the replay is allocated at the largest.
+    memory_size: int = setting(
+        1_000_000, "replay memory capacity, in transitions", sweep=True, check=positive_integer()
+    )
     # -- static settings (shapes and loop lengths) -----------------------------------
-    batch_size: int = setting(256, "minibatch size per gradient update")
-    memory_size: int = setting(1_000_000, "replay memory capacity, in transitions")
-    num_envs: int = setting(16, "parallel envs stepped together")
+    batch_size: int = setting(256, "minibatch size per gradient update", check=positive_integer())
+    num_envs: int = setting(16, "parallel envs stepped together", check=positive_integer())
     periods_per_chunk: int = setting(
         250,
         "train periods per jitted chunk (the host logs and checkpoints between chunks); a "
         "period is the env steps of one round of updates: one vector step if every step learns",
+        check=positive_integer(),
     )
-    eval_episodes: int = setting(10, "greedy episodes in the final evaluation")
-    eval_every: int = setting(0, "also run the greedy evaluation every N chunks (0: only at end)")
-    checkpoint_every: int = setting(20, "save an orbax checkpoint every N chunks (and at the end)")
+    eval_episodes: int = setting(
+        10, "greedy episodes in the final evaluation", check=positive_integer()
+    )
+    eval_every: int = setting(
+        0, "also run the greedy evaluation every N chunks (besides the end)", check=EVERY_CHUNKS
+    )
+    checkpoint_every: int = setting(
+        20, "save an orbax checkpoint every N chunks (and at the end)", check=positive_integer()
+    )
     video_every: int = setting(
-        0, "record a greedy episode of lane 0 to videos/ every N chunks and at the end (0: off)"
+        0,
+        "record a greedy episode of lane 0 to videos/ every N chunks and at the end",
+        check=EVERY_CHUNKS,
     )
     distributed: bool = setting(
         False, "join a multi-host run via jax.distributed (same command on every host; README)"
     )
     # -- sweeps: every lane trains in one vmapped program ----------------------------
-    seeds: int = setting(1, "number of seeds per grid point: seed, seed+1, ... (lanes of one vmap)")
+    seeds: int = setting(
+        1,
+        "number of seeds per grid point: seed, seed+1, ... (lanes of one vmap)",
+        check=positive_integer(),
+    )
     sweep: tuple = setting((), "grid of swept fields, set by giving a sweepable flag a comma list")
+
+    def __new__(cls, *args, **kwargs):
+        # Only the base class dispatches: a subclass (or dataclasses.replace) builds itself.
+        if cls is RunConfig:
+            algo = args[0] if args else kwargs.get("algo", DEFAULT_ALGO)
+            cls = RUN_CONFIGS.get(algo, RunConfig)
+        return super().__new__(cls)
 
     def __post_init__(self):
         # No env given: the algorithm's own (an unknown algo is reported by `validate`).
@@ -87,16 +134,29 @@ class RunSettings:
         return -(-self.total_steps // self.env_steps_per_chunk)
 
 
-# Shared fields first, then each algorithm's in registry order (a dataclass collects
-# fields from the last base of its MRO to the first).
-RunConfig = dataclasses.make_dataclass(
-    "RunConfig",
-    [],
-    bases=(*reversed([algorithm.settings for algorithm in ALGOS.values()]), RunSettings),
-    frozen=True,
-    namespace={"__module__": __name__},
+def run_config_class(name: str, settings: type) -> type:
+    """The run config of algorithm `name`: the shared fields first, then its own (a
+    dataclass collects fields from the last base of its MRO to the first)."""
+    cls = dataclasses.make_dataclass(
+        f"{name.upper()}RunConfig",
+        [],
+        bases=(settings, RunConfig),
+        frozen=True,
+        namespace={"__module__": __name__},
+    )
+    cls.__doc__ = f"A run config of --algo {name}: `RunConfig` plus {settings.__name__}."
+    return cls
+
+
+RUN_CONFIGS = {name: run_config_class(name, a.settings) for name, a in ALGOS.items()}
+# Fields that may take a comma list on the CLI: those declared with sweep=True.
+SWEEPABLE_OF = {name: fields.sweepable(cls) for name, cls in RUN_CONFIGS.items()}
+SWEEPABLE = tuple(dict.fromkeys(n for names in SWEEPABLE_OF.values() for n in names))
+# Every field of any algorithm's run config, once: the shared ones, then each
+# algorithm's own in registry order (what the CLI offers).
+ALL_FIELDS = tuple(
+    {f.name: f for cls in RUN_CONFIGS.values() for f in dataclasses.fields(cls)}.values()
 )
-RunConfig.__doc__ = "A full run config: `RunSettings` plus every algorithm's own settings."
 PRESETS = {name: algorithm.presets for name, algorithm in ALGOS.items()}
 
 
@@ -124,25 +184,7 @@ def validate(config: RunConfig) -> RunConfig:
         reject(config, "env", f"{ENV_OF[config.algo]!r} for --algo {config.algo} (pairs: {ENV_OF})")
     if config.preset not in PRESETS[config.algo]:
         reject(config, "preset", f"one of {sorted(PRESETS[config.algo])}")
-    for name in (
-        "total_steps",
-        "batch_size",
-        "memory_size",
-        "num_envs",
-        "periods_per_chunk",
-        "eval_episodes",
-        "checkpoint_every",
-        "seeds",
-    ):
-        if getattr(config, name) < 1:
-            reject(config, name, "a positive integer")
-    for name in ("eval_every", "video_every"):
-        if getattr(config, name) < 0:
-            reject(config, name, "0 (off) or a positive number of chunks")
-    if config.seed < 0:
-        reject(config, "seed", "a non-negative integer")
-    if not 0.0 < config.gamma <= 1.0:
-        reject(config, "gamma", "in (0, 1]")
+    check_fields(config)  # each field alone; what relates fields follows
     if config.batch_size > config.memory_size:
         reject(config, "batch_size", f"<= memory-size ({config.memory_size})")
     if config.num_envs > config.memory_size:
@@ -202,9 +244,16 @@ def lane_values(lane: RunConfig, config: RunConfig) -> dict:
     return {"seed": lane.seed, **{name: getattr(lane, name) for name, _ in config.sweep}}
 
 
+def hparams_class(algo: str) -> type:
+    """The struct dataclass of algorithm `algo`'s hyperparameters: one leaf per field of
+    its run config declared with sweep=True."""
+    return fields.hparams_class(RUN_CONFIGS[algo])
+
+
 def to_hparams(config: RunConfig):
-    """The sweepable part of a config: its algorithm's HParams as float32/int32 leaves."""
-    return hparams_from(ALGOS[config.algo].hparams, config)
+    """The sweepable part of a config: its algorithm's hyperparameters as scalar
+    float32/int32 leaves."""
+    return fields.to_hparams(config)
 
 
 def stack_lanes(lane_configs: list[RunConfig]):
@@ -224,12 +273,15 @@ def to_json_dict(config: RunConfig) -> dict:
 
 
 def from_json_dict(data: dict) -> RunConfig:
-    data = renamed_fields(data)
-    known = {f.name for f in dataclasses.fields(RunConfig)}
-    unknown = sorted(set(data) - known)
+    """The run config of a config.json record: the shared fields and its algorithm's."""
+    algo = data.get("algo", DEFAULT_ALGO)
+    if algo not in RUN_CONFIGS:
+        raise ConfigError(f"config.json has algo={algo!r}: must be one of {ALGO_NAMES}")
+    cls = RUN_CONFIGS[algo]
+    unknown = sorted(set(data) - {f.name for f in dataclasses.fields(cls)})
     if unknown:
-        raise ConfigError(f"config.json has unknown fields {unknown}")
-    return RunConfig(**{k: _tuples(v) for k, v in data.items()})
+        raise ConfigError(f"config.json has unknown fields {unknown} for --algo {algo}")
+    return cls(**{k: _tuples(v) for k, v in data.items()})
 
 
 def load_run_config(path: str, flag: str = "resume") -> RunConfig:
@@ -248,22 +300,9 @@ def load_run_config(path: str, flag: str = "resume") -> RunConfig:
 
 def save_run_config(path: str, config: RunConfig) -> None:
     """Write `config` as the run directory's config.json."""
+    from jaxrl_hb.store import rundir
 
-    save_run_config(path, to_json_dict(config))
-
-
-def renamed_fields(data: dict) -> dict:
-    """An older config.json's record under today's field names: a field an algorithm has
-    renamed takes its new name in that algorithm's runs and is dropped in the others'
-    (where it was only an unused default of the flat record)."""
-    data = dict(data)
-    for name, algorithm in ALGOS.items():
-        for old, new in algorithm.renamed_fields.items():
-            if old in data:
-                value = data.pop(old)
-                if data.get("algo") == name:
-                    data[new] = value
-    return data
+    rundir.save_config(path, to_json_dict(config))
 
 
 def _tuples(value):
@@ -271,4 +310,4 @@ def _tuples(value):
     return tuple(_tuples(v) for v in value) if isinstance(value, list) else value
 
 
-__all__ = ["ConfigError", "RunConfig", "flag"]
+__all__ = ["ConfigError", "RUN_CONFIGS", "RunConfig", "flag"]

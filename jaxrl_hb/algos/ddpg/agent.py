@@ -29,20 +29,13 @@ from jaxrl_hb.algos.ddpg.networks import Actor, Critic, RenormActor, RenormCriti
 from jaxrl_hb.core.agent import Agent, apply_lr, select_tree
 from jaxrl_hb.core.trees import PyTree, Transition
 
-
-@struct.dataclass
-class DDPGHParams:
-    """Sweepable hyperparameters: every field is an array leaf (scalar per lane)."""
-
-    gamma: chex.Array
-    tau: chex.Array
-    actor_lr: chex.Array
-    critic_lr: chex.Array
-    exploration_noise: chex.Array  # std of Gaussian action noise, in action units
-    learning_starts: chex.Array  # env steps of uniform random actions before the policy acts
-    memory_size: chex.Array  # live replay capacity (<= the allocation); read by the loop
-    target_noise: chex.Array  # std of the noise on target actions (0: plain DDPG)
-    target_noise_clip: chex.Array  # that noise is clipped to +-this
+# The sweepable hyperparameters, read by attribute: a struct of scalar array leaves per
+# lane, generated from the settings declared with sweep=True (algos/ddpg/config.py and
+# the shared ones in launch/config.py): gamma, tau, actor_lr, critic_lr,
+# exploration_noise (std of Gaussian action noise, action units), learning_starts (env
+# steps of uniform random actions), memory_size (live replay capacity, read by the loop),
+# target_noise (std of the noise on target actions; 0: plain DDPG), target_noise_clip.
+HParams = PyTree
 
 
 @struct.dataclass
@@ -103,7 +96,7 @@ def adam_step(grads, opt_state, params, lr, adam):
     return optax.apply_updates(params, apply_lr(updates, lr)), opt_state
 
 
-def smoothed_next_action(policy, state, batch: Transition, hparams: DDPGHParams, key, low, high):
+def smoothed_next_action(policy, state, batch: Transition, hparams: HParams, key, low, high):
     """mu(s') + clip(N(0, target_noise^2), +-target_noise_clip), clipped to the box."""
     next_action = policy(state, batch.next_obs)
     eps = hparams.target_noise * jax.random.normal(key, next_action.shape)
@@ -144,7 +137,7 @@ def make_td3_learner(actor, critic, obs_dim, action_dim, num_critics, low, high,
     def target_policy(state: DDPGState, obs):
         return actor.apply(state.target_actor_params, obs)
 
-    def critic_step(state: DDPGState, batch: Transition, hparams: DDPGHParams, key):
+    def critic_step(state: DDPGState, batch: Transition, hparams: HParams, key):
         next_action = smoothed_next_action(target_policy, state, batch, hparams, key, low, high)
         next_q = jnp.min(
             ensemble_q(critic, state.target_critic_params, batch.next_obs, next_action), axis=0
@@ -159,7 +152,7 @@ def make_td3_learner(actor, critic, obs_dim, action_dim, num_critics, low, high,
         state = state.replace(critic_params=critic_params, critic_opt_state=critic_opt_state)
         return state, c_loss, q
 
-    def actor_step(state: DDPGState, obs: chex.Array, hparams: DDPGHParams):
+    def actor_step(state: DDPGState, obs: chex.Array, hparams: HParams):
         a_loss, a_grads = jax.value_and_grad(actor_loss)(
             state.actor_params, actor, critic, state.critic_params, obs
         )
@@ -230,7 +223,7 @@ def make_crossq_learner(actor, critic, obs_dim, action_dim, num_critics, low, hi
     def policy(state: DDPGState, obs):
         return actor.apply(state.actor_params, obs, train=False)
 
-    def critic_step(state: DDPGState, batch: Transition, hparams: DDPGHParams, key):
+    def critic_step(state: DDPGState, batch: Transition, hparams: HParams, key):
         next_action = smoothed_next_action(policy, state, batch, hparams, key, low, high)
         joint_obs = jnp.concatenate([batch.obs, batch.next_obs])
         joint_action = jnp.concatenate([batch.action, next_action])
@@ -247,7 +240,7 @@ def make_crossq_learner(actor, critic, obs_dim, action_dim, num_critics, low, hi
         )
         return state, c_loss, q
 
-    def actor_step(state: DDPGState, obs: chex.Array, hparams: DDPGHParams):
+    def actor_step(state: DDPGState, obs: chex.Array, hparams: HParams):
         first_critic = jax.tree.map(lambda x: x[0], state.critic_params)
         stats = state.actor_params["batch_stats"]
         (a_loss, new_stats), grads = jax.value_and_grad(crossq_actor_loss, has_aux=True)(
@@ -266,7 +259,7 @@ def make_crossq_learner(actor, critic, obs_dim, action_dim, num_critics, low, hi
 
 
 def _act(
-    learner: Learner, limits: tuple, state: DDPGState, obs, key, hparams: DDPGHParams, env_step
+    learner: Learner, limits: tuple, state: DDPGState, obs, key, hparams: HParams, env_step
 ) -> chex.Array:
     """Uniform random before learning_starts, then mu(s) + N(0, noise^2), clipped."""
     action_dim, action_low, action_high = limits
@@ -283,7 +276,7 @@ def _update(
     policy_delay: int,
     state: DDPGState,
     batch: Transition,
-    hparams: DDPGHParams,
+    hparams: HParams,
     key: chex.PRNGKey,
 ):
     """One critic step and, on every policy_delay-th call, actor and target steps.

@@ -2,27 +2,56 @@
 
 The fields shared by every algorithm (gamma, learning_starts, memory_size, batch_size,
 num_envs, ...) are in `jaxrl_hb/launch/config.py`; their defaults are this algorithm's.
+A field declared with sweep=True is a leaf of DDPG's hyperparameters (`to_hparams`);
+its `check` is run for it alone, and `validate` holds the checks that relate fields.
 """
 
-import functools
 from dataclasses import dataclass
 
-from jaxrl_hb.algos.ddpg.agent import DDPGHParams
-from jaxrl_hb.core.fields import hparams_from, reject, setting
+from jaxrl_hb.core import fields
+from jaxrl_hb.core.fields import (
+    at_least,
+    greater_than,
+    in_range,
+    one_of,
+    positive_integer,
+    reject,
+    setting,
+    widths,
+)
 from jaxrl_hb.envs.hopper import PHYSICS
 
 
 @dataclass(frozen=True)
 class DDPGSettings:
-    tau: float = setting(0.005, "soft target update rate, in (0, 1]")
-    actor_lr: float = setting(3e-4, "actor Adam learning rate, > 0")
-    critic_lr: float = setting(3e-4, "critic Adam learning rate, > 0")
-    exploration_noise: float = setting(0.1, "std of Gaussian action noise (action units), >= 0")
-    target_noise: float = setting(0.2, "std of the smoothing noise on target actions (0: DDPG's)")
-    target_noise_clip: float = setting(0.5, "the target smoothing noise is clipped to +-this")
-    policy_delay: int = setting(2, "actor and target updates every N critic updates (1: DDPG's)")
-    actor_hidden: tuple = setting((256, 256), "actor hidden layer widths, comma separated")
-    critic_hidden: tuple = setting((256, 256), "critic hidden layer widths, comma separated")
+    tau: float = setting(
+        0.005, "soft target update rate", sweep=True, check=in_range(0, 1, low_open=True)
+    )
+    actor_lr: float = setting(3e-4, "actor Adam learning rate", sweep=True, check=greater_than(0))
+    critic_lr: float = setting(3e-4, "critic Adam learning rate", sweep=True, check=greater_than(0))
+    exploration_noise: float = setting(
+        0.1, "std of Gaussian action noise (action units)", sweep=True, check=at_least(0)
+    )
+    target_noise: float = setting(
+        0.2,
+        "std of the smoothing noise on target actions (0: DDPG's)",
+        sweep=True,
+        check=at_least(0),
+    )
+    target_noise_clip: float = setting(
+        0.5, "the target smoothing noise is clipped to +-this", sweep=True, check=at_least(0)
+    )
+    policy_delay: int = setting(
+        2,
+        "actor and target updates every N critic updates (1: DDPG's)",
+        check=positive_integer(),
+    )
+    actor_hidden: tuple = setting(
+        (256, 256), "actor hidden layer widths, comma separated", check=widths()
+    )
+    critic_hidden: tuple = setting(
+        (256, 256), "critic hidden layer widths, comma separated", check=widths()
+    )
     critic_layer_norm: bool = setting(True, "LayerNorm in the critic's hidden layers")
     twin_critics: bool = setting(True, "two critics, targets from their minimum (1: DDPG's)")
     update_ratio: float = setting(
@@ -34,13 +63,17 @@ class DDPGSettings:
         "critic pass on (s,a) and (s',a')",
     )
     batch_renorm_momentum: float = setting(
-        0.01, "batch renorm: running statistics move by this per step, in (0, 1)"
+        0.01,
+        "batch renorm: running statistics move by this per step",
+        check=in_range(0, 1, low_open=True, high_open=True),
     )
     batch_renorm_warmup: int = setting(
-        100_000, "batch renorm: plain batch norm for this many training steps, >= 0"
+        100_000, "batch renorm: plain batch norm for this many training steps", check=at_least(0)
     )
-    adam_beta1: float = setting(0.9, "Adam's first-moment decay, in [0, 1) (CrossQ: 0.5)")
-    physics: str = setting("rk4-4iter", "MJX solver settings: v5 | rk4-4iter | euler-4iter")
+    adam_beta1: float = setting(
+        0.9, "Adam's first-moment decay (CrossQ: 0.5)", check=in_range(0, 1, high_open=True)
+    )
+    physics: str = setting("rk4-4iter", "MJX solver settings", check=one_of(sorted(PHYSICS)))
 
     @property
     def updates_per_step(self) -> int:
@@ -96,12 +129,10 @@ EXPECTED_RETURNS = {
     "single 10-episode evaluation can dip to ~1,200 and recover)",
 }
 
-# The names the registry reads (algos.base.algorithm_from).
-Settings, HParams = DDPGSettings, DDPGHParams
-# Fields of older config.json files under their new names: a DDPG chunk's length was
-# `steps_per_chunk` (vector steps) before both algorithms counted it in periods.
-RENAMED_FIELDS = {"steps_per_chunk": "periods_per_chunk"}
-to_hparams = functools.partial(hparams_from, DDPGHParams)
+# The name the registry reads (algos.base.algorithm_from).
+Settings = DDPGSettings
+# A run config's sweepable fields as array leaves (the recipe's hparams).
+to_hparams = fields.to_hparams
 
 
 def env_steps_per_chunk(config) -> int:
@@ -109,29 +140,8 @@ def env_steps_per_chunk(config) -> int:
 
 
 def validate(config) -> None:
-    """Raise ConfigError naming the first bad DDPG field."""
-    if config.physics not in PHYSICS:
-        reject(config, "physics", f"one of {sorted(PHYSICS)}")
-    if not 0.0 < config.tau <= 1.0:
-        reject(config, "tau", "in (0, 1]")
-    for name in ("actor_lr", "critic_lr"):
-        if not getattr(config, name) > 0:
-            reject(config, name, "> 0")
-    for name in ("exploration_noise", "target_noise", "target_noise_clip"):
-        if not getattr(config, name) >= 0:
-            reject(config, name, ">= 0")
-    if config.policy_delay < 1:
-        reject(config, "policy_delay", "a positive integer")
-    for name in ("actor_hidden", "critic_hidden"):
-        widths = getattr(config, name)
-        if len(widths) == 0 or any(w < 1 for w in widths):
-            reject(config, name, "one or more positive widths, e.g. 256,256")
-    if not 0.0 < config.batch_renorm_momentum < 1.0:
-        reject(config, "batch_renorm_momentum", "in (0, 1)")
-    if config.batch_renorm_warmup < 0:
-        reject(config, "batch_renorm_warmup", ">= 0")
-    if not 0.0 <= config.adam_beta1 < 1.0:
-        reject(config, "adam_beta1", "in [0, 1)")
+    """Raise ConfigError naming the first bad relation between DDPG fields (each
+    field's own check has run: `fields.check_fields`)."""
     if config.batch_renorm and config.critic_layer_norm:
         reject(config, "critic_layer_norm", "off with --batch-renorm (it normalises the critic)")
     if config.update_ratio <= 0 or config.updates_per_step < 1:

@@ -27,18 +27,12 @@ from jaxrl_hb.core.trees import PyTree, Transition
 ADAM_EPS = 1.5e-4
 
 
-@struct.dataclass
-class DQNHParams:
-    """Sweepable hyperparameters: every field is an array leaf (scalar per lane)."""
-
-    gamma: chex.Array
-    lr: chex.Array
-    epsilon_start: chex.Array
-    epsilon_end: chex.Array
-    explore_steps: chex.Array  # int: env steps over which epsilon falls
-    learning_starts: chex.Array  # int: env steps before the first update
-    memory_size: chex.Array  # int: live replay capacity in transitions; read by the loop
-    target_update_every: chex.Array  # int: gradient updates between target copies
+# The sweepable hyperparameters, read by attribute: a struct of scalar array leaves per
+# lane, generated from the settings declared with sweep=True (algos/dqn/config.py and the
+# shared ones in launch/config.py): gamma, lr, epsilon_start, epsilon_end, explore_steps
+# (int: env steps over which epsilon falls), learning_starts (int), memory_size (int: live
+# replay capacity, read by the loop), target_update_every (int: updates between copies).
+HParams = PyTree
 
 
 @struct.dataclass
@@ -52,7 +46,7 @@ class DQNState:
 _adam = optax.scale_by_adam(eps=ADAM_EPS)
 
 
-def epsilon_at(hparams: DQNHParams, env_step: chex.Array) -> chex.Array:
+def epsilon_at(hparams: HParams, env_step: chex.Array) -> chex.Array:
     """Linear decay from epsilon_start to epsilon_end over explore_steps, then flat."""
     frac = jnp.clip(env_step / jnp.maximum(hparams.explore_steps, 1), 0.0, 1.0)
     return hparams.epsilon_start + frac * (hparams.epsilon_end - hparams.epsilon_start)
@@ -84,7 +78,7 @@ def td_target(batch: Transition, next_q: chex.Array, gamma: chex.Array) -> chex.
     return jax.lax.stop_gradient(batch.reward + batch.discount * next_q)
 
 
-def apply_gradients(state: DQNState, grads, hparams: DQNHParams) -> DQNState:
+def apply_gradients(state: DQNState, grads, hparams: HParams) -> DQNState:
     """One Adam step at hparams.lr; the target takes the params every target_update_every."""
     updates, opt_state = _adam.update(grads, state.opt_state)
     params = optax.apply_updates(state.params, apply_lr(updates, hparams.lr))
@@ -115,7 +109,7 @@ def make_dqn(
     (target_update_every == 1), so Q' = Q and s' needs one forward pass, not two.
     """
 
-    def init(key: chex.PRNGKey, hparams: DQNHParams) -> DQNState:
+    def init(key: chex.PRNGKey, hparams: HParams) -> DQNState:
         del hparams
         params = q_network.init(key, obs_example[None])
         return DQNState(
@@ -128,7 +122,7 @@ def make_dqn(
     def greedy(state: DQNState, obs: chex.Array) -> chex.Array:
         return jnp.argmax(q_network.apply(state.params, obs), axis=-1).astype(jnp.int32)
 
-    def act(state: DQNState, obs, key, hparams: DQNHParams, env_step) -> chex.Array:
+    def act(state: DQNState, obs, key, hparams: HParams, env_step) -> chex.Array:
         """Epsilon-greedy actions [envs] for obs [envs, ...]."""
         explore_key, action_key = jax.random.split(key)
         n = obs.shape[0]
@@ -138,7 +132,7 @@ def make_dqn(
 
     online_argmax = double and not shared_target
 
-    def update(state: DQNState, batch: Transition, hparams: DQNHParams, key: chex.PRNGKey):
+    def update(state: DQNState, batch: Transition, hparams: HParams, key: chex.PRNGKey):
         # Without augmentation DQN's update is deterministic given the batch.
         if augment is not None:
             obs_key, next_key = jax.random.split(key)

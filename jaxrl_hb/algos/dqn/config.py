@@ -1,14 +1,23 @@
 """DQN's own config: the fields only it reads, its presets and its checks.
 
 The fields shared by every algorithm are in `jaxrl_hb/launch/config.py`; the presets here
-override those whose defaults do not suit Breakout (batch, envs, memory, steps).
+override those whose defaults do not suit Breakout (batch, envs, memory, steps). A
+field declared with sweep=True is a leaf of DQN's hyperparameters (`to_hparams`); its
+`check` is run for it alone, and `validate` holds the checks that relate fields.
 """
 
-import functools
 from dataclasses import dataclass
 
-from jaxrl_hb.algos.dqn.agent import DQNHParams
-from jaxrl_hb.core.fields import hparams_from, reject, setting
+from jaxrl_hb.core import fields
+from jaxrl_hb.core.fields import (
+    at_least,
+    greater_than,
+    in_range,
+    one_of,
+    positive_integer,
+    reject,
+    setting,
+)
 from jaxrl_hb.replay.frames import window
 
 # How DQN lanes share a computation (recipe.lanes_unrolled): auto picks per backend.
@@ -17,14 +26,27 @@ LANE_BATCHING = ("auto", "vmap", "unroll")
 
 @dataclass(frozen=True)
 class DQNSettings:
-    lr: float = setting(1e-4, "Adam learning rate, > 0")
-    epsilon_start: float = setting(1.0, "exploration epsilon at step 0, in [0, 1]")
-    epsilon_end: float = setting(0.01, "epsilon after explore-steps, in [0, 1]")
-    explore_steps: int = setting(250_000, "env steps over which epsilon falls linearly")
-    target_update_every: int = setting(250, "gradient updates between target-network copies")
+    lr: float = setting(1e-4, "Adam learning rate", sweep=True, check=greater_than(0))
+    epsilon_start: float = setting(
+        1.0, "exploration epsilon at step 0", sweep=True, check=in_range(0, 1)
+    )
+    epsilon_end: float = setting(
+        0.01, "epsilon after explore-steps", sweep=True, check=in_range(0, 1)
+    )
+    explore_steps: int = setting(
+        250_000, "env steps over which epsilon falls linearly", sweep=True, check=at_least(0)
+    )
+    target_update_every: int = setting(
+        250,
+        "gradient updates between target-network copies",
+        sweep=True,
+        check=positive_integer(),
+    )
     double_dqn: bool = setting(True, "double-DQN targets (online argmax, target value)")
     n_step: int = setting(
-        1, "n-step returns: sum up to n rewards, cut at a life loss or game end, >= 1"
+        1,
+        "n-step returns: sum up to n rewards, cut at a life loss or game end",
+        check=positive_integer("a positive integer (1: one-step targets)"),
     )
     dueling: bool = setting(False, "dueling Q head: value and advantage streams")
     augment: bool = setting(
@@ -35,12 +57,24 @@ class DQNSettings:
     fire_on_life_loss: bool = setting(
         False, "press FIRE on the step after a life is lost (serves the next ball)"
     )
-    train_frequency: int = setting(4, "env steps (summed over envs) per gradient update")
-    eval_epsilon: float = setting(0.01, "epsilon of evaluation games (stops a no-FIRE stall)")
-    eval_max_steps: int = setting(27_000, "cap on agent steps per evaluation game")
-    chunk_unroll: int = setting(0, "periods unrolled in the chunk's scan (0: auto per backend)")
+    train_frequency: int = setting(
+        4, "env steps (summed over envs) per gradient update", check=positive_integer()
+    )
+    eval_epsilon: float = setting(
+        0.01, "epsilon of evaluation games (stops a no-FIRE stall)", check=in_range(0, 1)
+    )
+    eval_max_steps: int = setting(
+        27_000, "cap on agent steps per evaluation game", check=positive_integer()
+    )
+    chunk_unroll: int = setting(
+        0,
+        "periods unrolled in the chunk's scan (auto: chosen per backend)",
+        check=at_least(0, "0 (auto) or a positive number of periods"),
+    )
     lane_batching: str = setting(
-        "auto", "sweeps: lanes as one vmap or unrolled per lane (auto | vmap | unroll)"
+        "auto",
+        "sweeps: lanes as one vmap or unrolled per lane (auto: chosen per backend)",
+        check=one_of(LANE_BATCHING),
     )
 
     @property
@@ -108,9 +142,10 @@ PRESETS = {
     ),
 }
 
-# The names the registry reads (algos.base.algorithm_from).
-Settings, HParams = DQNSettings, DQNHParams
-to_hparams = functools.partial(hparams_from, DQNHParams)
+# The name the registry reads (algos.base.algorithm_from).
+Settings = DQNSettings
+# A run config's sweepable fields as array leaves (the recipe's hparams).
+to_hparams = fields.to_hparams
 
 
 def env_steps_per_chunk(config) -> int:
@@ -118,33 +153,18 @@ def env_steps_per_chunk(config) -> int:
 
 
 def validate(config) -> None:
-    """Raise ConfigError naming the first bad DQN field."""
+    """Raise ConfigError naming the first bad relation between DQN fields, or a shared
+    field DQN cannot take (each field's own check has run: `fields.check_fields`)."""
     if config.distributed:
         reject(
             config,
             "distributed",
             f"off for --algo {config.algo} (its host callback runs on one device)",
         )
-    if config.lane_batching not in LANE_BATCHING:
-        reject(config, "lane_batching", f"one of {list(LANE_BATCHING)}")
-    for name in ("epsilon_start", "epsilon_end", "eval_epsilon"):
-        if not 0.0 <= getattr(config, name) <= 1.0:
-            reject(config, name, "in [0, 1]")
-    if not config.lr > 0:
-        reject(config, "lr", "> 0")
-    if config.explore_steps < 0:
-        reject(config, "explore_steps", ">= 0")
-    for name in ("target_update_every", "train_frequency", "eval_max_steps"):
-        if getattr(config, name) < 1:
-            reject(config, name, "a positive integer")
-    if config.chunk_unroll < 0:
-        reject(config, "chunk_unroll", "0 (auto) or a positive number of periods")
     big = max(config.num_envs, config.train_frequency)
     small = min(config.num_envs, config.train_frequency)
     if big % small:
         reject(config, "train_frequency", f"a divisor or multiple of num-envs ({config.num_envs})")
-    if config.n_step < 1:
-        reject(config, "n_step", "a positive integer (1: one-step targets)")
     slots = 2 * window(config.n_step)
     if config.memory_size // config.num_envs <= slots:
         reject(config, "memory_size", f"> {slots} steps of num-envs ({config.num_envs}) envs")

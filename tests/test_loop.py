@@ -130,18 +130,16 @@ def test_periods_of_several_steps_count_their_updates():
     assert np.isfinite(np.asarray(metrics.agent["critic_loss"])).all()
 
 
-def test_the_chained_key_layout_moves_on_only_when_updates_run():
+def test_period_keys_split_each_step_three_ways_and_the_updates_from_its_last():
     from jaxrl_hb.engine.loop import LoopSpec, period_keys
 
-    spec = LoopSpec(1, steps_per_period=2, updates_per_period=3, periods_per_chunk=1,
-                    key_layout="chained")  # fmt: skip
-    without, act, with_updates, updates = period_keys(jax.random.key(0), spec)
-    k1, a1 = jax.random.split(jax.random.key(0))
-    k2, a2 = jax.random.split(k1)
+    spec = LoopSpec(1, steps_per_period=2, updates_per_period=3, periods_per_chunk=1)
+    next_key, act, updates = period_keys(jax.random.key(0), spec)
+    k1, a1, _ = jax.random.split(jax.random.key(0), 3)
+    k2, a2, learn = jax.random.split(k1, 3)
     assert act.shape == (2,) and updates.shape == (3, 2)
-    assert _leaves_equal(jax.random.key_data(without), jax.random.key_data(k2))
-    assert _leaves_equal(jax.random.key_data(act), jax.random.key_data(jnp.stack([a1, a2])))
-    k3 = k2
-    for _ in range(3):
-        k3, _, _ = jax.random.split(k3, 3)
-    assert _leaves_equal(jax.random.key_data(with_updates), jax.random.key_data(k3))
+    data = jax.random.key_data
+    assert _leaves_equal(data(next_key), data(k2))
+    assert _leaves_equal(data(act), data(jnp.stack([a1, a2])))
+    expected = jax.vmap(jax.random.split)(jax.random.split(learn, 3))
+    assert _leaves_equal(data(updates), data(expected))

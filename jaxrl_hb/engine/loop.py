@@ -24,12 +24,11 @@ host env, each a choice measured on CPU (BENCHMARKS.md):
 - `unroll_lanes`: a vmapped convolution becomes a grouped one, slow on XLA CPU, so CNN
   lanes can be traced one by one (`lane_map`).
 - `defer_writes`: write a chunk's replay items at its end (`write_deferred`).
-- `key_layout`: how each lane's key is split; two layouts so that runs recorded before
-  the loops were merged replay bit for bit (see `period_keys`).
+Each lane's key is split the same way whatever the spec (`period_keys`).
 """
 
 from collections.abc import Callable
-from typing import Literal, NamedTuple
+from typing import NamedTuple
 
 import chex
 import jax
@@ -78,7 +77,6 @@ class LoopSpec(NamedTuple):
     unroll_updates: bool = False
     unroll_lanes: bool = False
     defer_writes: bool = False
-    key_layout: Literal["per_step", "chained"] = "per_step"
 
 
 class Loop(NamedTuple):
@@ -121,32 +119,19 @@ def nan_like(shapes: PyTree) -> PyTree:
 
 
 def period_keys(key: chex.PRNGKey, spec: LoopSpec):
-    """One lane's keys for a period: (next key without updates, act keys [steps], next key
-    after updates, update keys [updates, 2] (sample, agent)).
+    """One lane's keys for a period: (next key, act keys [steps], update keys [updates, 2]
+    (sample, agent)).
 
-    The layouts differ only in how the same randomness is drawn; each keeps the runs
-    recorded with it reproducible.
-    "per_step": every vector step splits its key three ways (next, act, learn) and the
-    period's updates split the last step's learn key, one (sample, agent) pair each.
-    "chained": every step splits two ways (next, act); every update then splits the
-    chain three ways (next, sample, agent), so the chain moves on only when updates run.
+    Every vector step splits its key three ways (next, act, learn) and the period's
+    updates split the last step's learn key, one (sample, agent) pair each; the chain
+    moves on by the same splits whether or not the period learns.
     """
-    steps, updates = spec.steps_per_period, spec.updates_per_period
     act_keys = []
-    if spec.key_layout == "per_step":
-        for _ in range(steps):
-            key, act_key, learn_key = jax.random.split(key, 3)
-            act_keys.append(act_key)
-        update_keys = jax.vmap(jax.random.split)(jax.random.split(learn_key, updates))
-        return key, jnp.stack(act_keys), key, update_keys
-    for _ in range(steps):
-        key, act_key = jax.random.split(key)
+    for _ in range(spec.steps_per_period):
+        key, act_key, learn_key = jax.random.split(key, 3)
         act_keys.append(act_key)
-    after_steps, update_keys = key, []
-    for _ in range(updates):
-        key, sample_key, agent_key = jax.random.split(key, 3)
-        update_keys.append(jnp.stack([sample_key, agent_key]))
-    return after_steps, jnp.stack(act_keys), key, jnp.stack(update_keys)
+    update_keys = jax.vmap(jax.random.split)(jax.random.split(learn_key, spec.updates_per_period))
+    return key, jnp.stack(act_keys), update_keys
 
 
 def write_deferred(replay: LaneReplay, state: LoopState, items: PyTree) -> LoopState:
@@ -261,9 +246,8 @@ def make_period(env_side: EnvSide, agent: Agent, replay: LaneReplay, spec: LoopS
     act = lane_map(agent.act, lanes, spec.unroll_lanes)
 
     def period(state: LoopState, hparams, do_learn: bool):
-        keys = jax.vmap(lambda k: period_keys(k, spec))(state.key)
-        key_without_updates, act_keys, key_with_updates, update_keys = keys
-        state = state.replace(key=key_with_updates if do_learn else key_without_updates)
+        next_key, act_keys, update_keys = jax.vmap(lambda k: period_keys(k, spec))(state.key)
+        state = state.replace(key=next_key)
         items, ends = [], []
         for step in range(spec.steps_per_period):
             obs = env_side.obs(state.env)

@@ -140,13 +140,9 @@ def restore_or_explain(manager, template, out: str):
     try:
         return checkpoint.restore(manager, template)
     except Exception as err:  # orbax raises many types for corrupt or mismatched files
-        hint = ""
-        if "tree structures do not match" in str(err):
-            # The one layout change so far: host-env states before the loops were merged.
-            hint = "; a host-env run from before the one loop: scripts/migrate_host_checkpoints.py"
         raise ConfigError(
             f"resume={out!r}: checkpoint {manager.latest_step()} cannot be restored "
-            f"into this config ({checkpoint.describe_error(err)}){hint}"
+            f"into this config ({checkpoint.describe_error(err)})"
         ) from None
 
 

@@ -52,10 +52,8 @@ class DQNSettings:
     augment: bool = setting(
         False, "random shifts (+-4 px, edge padded) of s and s' in every update (DrQ)"
     )
-    # False by default so that run directories written before this field existed (which
-    # played without it) resume unchanged; both presets turn it on.
     fire_on_life_loss: bool = setting(
-        False, "press FIRE on the step after a life is lost (serves the next ball)"
+        True, "press FIRE on the step after a life is lost (serves the next ball)"
     )
     train_frequency: int = setting(
         4, "env steps (summed over envs) per gradient update", check=positive_integer()
@@ -96,7 +94,6 @@ _SHARED = dict(
     gamma=0.99,
     eval_every=0,
     checkpoint_every=200,
-    fire_on_life_loss=True,
     periods_per_chunk=8,
 )
 PRESETS = {

@@ -123,7 +123,6 @@ def make_breakout_loop(config, host, agent, buffer, num_lanes: int):
         unroll_updates=True,  # no loop around the convolutions (see chunk_unroll)
         unroll_lanes=lanes_unrolled(config, num_lanes),
         defer_writes=True,  # a per-step write copies the whole ring on CPU (loop.py)
-        key_layout="chained",
     )
     env_side = host_env_side(make_host_step(host), num_lanes, config.num_envs, frame_item)
     memory_size_of = lambda hparams: hparams.memory_size  # noqa: E731

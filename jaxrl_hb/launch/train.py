@@ -354,6 +354,10 @@ def run_chunks(session: Session) -> int | None:
                 + (f"(env step {kept:,}) is kept" if kept is not None else "does not exist yet")
                 + f" in {out}; lower the learning rates and start again"
             )
+        # The checkpoint started after the previous chunk had this chunk's training to
+        # finish in the background; settle it before anything of this chunk is written,
+        # so a failed save stops the run at that save (nothing later is logged).
+        settle_checkpoint(session)
         records = chunk_records(session, chunk_index, metrics)
         step = records[0]["env_step"]
         if config.video_every and (chunk_index + 1) % config.video_every == 0:
@@ -441,6 +445,13 @@ def wait_for_checkpoint(session: Session) -> None:
     except Exception as err:  # orbax raises many types (ENOSPC arrives wrapped)
         step = f" at env step {session.pending:,}" if session.pending is not None else ""
         raise write_failure(session, f"the checkpoint{step}", err) from None
+
+
+def settle_checkpoint(session: Session) -> None:
+    """Wait for the checkpoint in flight, if any; its failure stops the run."""
+    if session.pending is not None:
+        wait_for_checkpoint(session)
+        session.pending = None
 
 
 def save_checkpoint(session: Session, step: int) -> None:
@@ -531,6 +542,10 @@ def finish(session: Session) -> int:
 
 def train_run(plan: Plan) -> int:
     """Open the run, train it, finish it; the writers and host envs close on every path."""
+    from jaxrl_hb.store import checkpoint
+
+    # For the rest of the process: a failed save's abandoned writes may report late.
+    checkpoint.drop_abandoned_write_reports()
     session = open_run(plan)
     try:
         code = run_chunks(session)

@@ -7,6 +7,7 @@ a one-element placeholder and rebuilt from the template on restore.
 
 import os
 import shutil
+import sys
 import time
 
 import jax
@@ -143,3 +144,36 @@ def describe_error(err: Exception) -> str:
     exception types, with multi-line messages, for corrupt or mismatched checkpoints."""
     lines = str(err).strip().splitlines()
     return f"{type(err).__name__}: {(lines[0] if lines else '')[:200]}"
+
+
+# What Python reports when a callback reaches an asyncio loop that has already closed.
+LOOP_CLOSED = "Event loop is closed"
+
+
+def is_abandoned_write(unraisable) -> bool:
+    """Whether an unraisable exception (`sys.unraisablehook`'s argument) is a write of a
+    failed save calling back into the event loop orbax closed when the save failed."""
+    error = unraisable.exc_value
+    return isinstance(error, RuntimeError) and str(error) == LOOP_CLOSED
+
+
+def drop_abandoned_write_reports() -> None:
+    """Keep the reports of a failed save's abandoned writes off stderr.
+
+    When one array of an async save fails (a full disk), orbax ends the save's event loop
+    while tensorstore's writes of the other arrays are still in flight; each of them then
+    calls back into the closed loop, and Python prints that as an unraisable exception, a
+    traceback per write, on stderr. The failure itself reaches the run as an exception
+    and is reported in one line, so these (and only these) are dropped; every other
+    unraisable exception goes to the hook that was there before. Idempotent.
+    """
+    previous = sys.unraisablehook
+    if getattr(previous, "drops_abandoned_writes", False):
+        return
+
+    def hook(unraisable):
+        if not is_abandoned_write(unraisable):
+            previous(unraisable)
+
+    hook.drops_abandoned_writes = True
+    sys.unraisablehook = hook

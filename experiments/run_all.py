@@ -25,7 +25,7 @@ ORDER = ("ddpg_gamma", "ddpg_memory", "dqn_baseline", "dqn_gamma", "dqn_explorat
 
 
 def already_kept(out: str, kept: str) -> bool:
-    """True when the experiment finished in an earlier session (its record, eval.json
+    """True when the experiment finished in an earlier run (its record, eval.json
     included, is committed under figures/) and this machine holds no run directory to
     resume: the checkpoints stay on the machine that trained, so a fresh machine would
     otherwise train the finished experiment again from step 0."""

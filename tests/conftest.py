@@ -1,9 +1,11 @@
-"""Test setup: JAX on CPU, warnings from optional GPU back ends kept quiet, and one
-persistent compilation cache for the whole session.
+"""Test setup: JAX on CPU, warnings from optional GPU back ends kept quiet, one
+persistent compilation cache for the whole session, and the finished tiny runs that
+several files read.
 
-Many tests run the CLI in subprocesses with the same tiny config; the cache lets the
-second and later processes load the compiled chunk instead of compiling it again
-(programs with host callbacks, i.e. DQN's, are never cached, which JAX handles itself).
+Many tests run the CLI with the same tiny config on the probe env (`helpers.TINY`); the
+cache lets the second and later runs load the compiled chunk instead of compiling it
+again (programs with host callbacks, i.e. DQN's, are never cached, which JAX handles
+itself).
 """
 
 import os
@@ -21,16 +23,18 @@ os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
 import pytest  # noqa: E402  (after the environment above is set)
 
 # Fixtures that train through the CLI: their users are `slow` like the CLI tests.
-CLI_RUN_FIXTURES = {"sweep_and_single", "sweep_dir", "finished_run"}
+CLI_RUN_FIXTURES = {"sweep_and_single", "ddpg_run", "dqn_run", "hopper_run"}
 
 
 def pytest_collection_modifyitems(items):
-    """Keep the tests that share a module- or session-scoped fixture on one xdist worker.
+    """Keep the tests that share a module-scoped fixture on one xdist worker.
 
     The suite runs on two workers (`-n 2 --dist loadgroup` in pyproject.toml): XLA
-    compiles on one thread, so a second process keeps the other core busy. A shared
-    fixture (the CLI run, the 8-lane sweep) is built once per worker that needs it, so
-    its users are grouped under the fixture's name; every other test goes anywhere.
+    compiles on one thread, so a second process keeps the other core busy. A module
+    fixture (a host-loop training, a real-env run) is built once for its file, so its
+    users are grouped under the fixture's name. The session fixtures below are probe-env
+    runs that take seconds: they are not grouped, so their many users spread over both
+    workers, each worker building the run once if it needs it.
     """
     for item in items:
         if CLI_RUN_FIXTURES & set(getattr(item, "fixturenames", ())):
@@ -40,14 +44,39 @@ def pytest_collection_modifyitems(items):
             continue
         for name, defs in definitions.name2fixturedefs.items():
             ours = defs[-1].baseid.startswith("tests")  # not pytest's own tmp_path_factory
-            if ours and defs[-1].scope in ("module", "session"):
+            if ours and defs[-1].scope == "module":
                 item.add_marker(pytest.mark.xdist_group(name))
                 break
 
 
 @pytest.fixture(scope="session")
+def ddpg_run(tmp_path_factory):
+    """One finished tiny DDPG run on the probe env, through the CLI in a subprocess, with
+    training videos: (out, cmd, proc). Read-only: a test that changes it copies it first
+    (`shutil.copytree` to its tmp_path)."""
+    from helpers import TINY_RUN, run_cli
+
+    out = tmp_path_factory.mktemp("ddpg-run") / "run"
+    args = [*TINY_RUN, "--video-every", "3", "--out", str(out)]
+    proc = run_cli(*args)
+    return out, args, proc
+
+
+@pytest.fixture(scope="session")
+def dqn_run(tmp_path_factory):
+    """One finished tiny DQN run on the pixel probe, through the CLI in a subprocess, with
+    training videos: (out, args, proc). Read-only, as `ddpg_run`."""
+    from helpers import DQN_TINY, run_cli
+
+    out = tmp_path_factory.mktemp("dqn-run") / "run"
+    args = [*DQN_TINY, "--seed", "5", "--video-every", "6", "--out", str(out)]
+    proc = run_cli(*args)
+    return out, args, proc
+
+
+@pytest.fixture(scope="session")
 def sweep_and_single(tmp_path_factory):
-    """An 8-lane DDPG sweep and the single run equal to its lane 5 (several files use them)."""
+    """An 8-lane DDPG sweep on the probe env and the single run equal to its lane 5."""
     from jaxrl_hb.launch.train import main
 
     from helpers import SWEEP, TINY

@@ -1,4 +1,5 @@
-"""Small builders shared by tests: a DDPG loop on the probe env that compiles in seconds."""
+"""Small builders shared by tests: tiny CLI runs, a DDPG loop on the probe env that
+compiles in seconds, a trace counter and a TensorBoard reader."""
 
 import jax
 import jax.numpy as jnp
@@ -11,10 +12,8 @@ from jaxrl_hb.replay.uniform import example_transition, make_uniform_buffer
 
 INT_FIELDS = ("learning_starts", "memory_size")
 
-# A DDPG CLI run that compiles and trains in well under a minute: 5 chunks of 20 steps.
-TINY = [
-    "--physics",
-    "euler-4iter",
+# DDPG CLI flags of a run that compiles and trains in seconds: 5 chunks of 20 steps.
+TINY_FLAGS = [
     "--num-envs",
     "2",
     "--periods-per-chunk",
@@ -36,6 +35,44 @@ TINY = [
     "--critic-hidden",
     "32",
 ]
+# On the probe env (what the CLI, resume, fault and sweep tests train) and on real MJX
+# Hopper with its fastest physics (the few end-to-end runs of the real env).
+TINY = ["--env", "probe", *TINY_FLAGS]
+TINY_HOPPER = ["--env", "hopper", "--physics", "euler-4iter", *TINY_FLAGS]
+# The shared finished DDPG run (`ddpg_run` in conftest.py) is TINY_RUN with
+# `--video-every 3`; the fault and resume tests compare their runs to it.
+TINY_RUN = [*TINY, "--seed", "3", "--gamma", "0.95"]
+
+# DQN CLI flags of a run of 12 chunks of 8 env steps, learning from step 32.
+DQN_FLAGS = [
+    "--algo",
+    "dqn",
+    "--num-envs",
+    "2",
+    "--train-frequency",
+    "2",
+    "--periods-per-chunk",
+    "4",
+    "--chunk-unroll",
+    "1",
+    "--total-steps",
+    "96",
+    "--learning-starts",
+    "32",
+    "--memory-size",
+    "400",
+    "--batch-size",
+    "8",
+    "--eval-episodes",
+    "2",
+    "--eval-max-steps",
+    "150",
+    "--checkpoint-every",
+    "4",
+]
+DQN_TINY = [*DQN_FLAGS, "--env", "pixel-probe"]
+DQN_TINY_BREAKOUT = [*DQN_FLAGS, "--env", "breakout"]
+
 # The sweep several tests share (8 lanes): 2 gammas x 2 memory sizes x 2 seeds.
 SWEEP = ["--gamma", "0.99,0.9", "--memory-size", "500,1000", "--seeds", "2"]
 
@@ -140,3 +177,44 @@ def tensorboard_scalars(log_dir) -> dict:
             for value in event.summary.value:
                 scalars.setdefault(value.tag, []).append((event.step, value.simple_value))
     return scalars
+
+
+def run_cli(*args, timeout=900, **kwargs):
+    """`python -m jaxrl_hb.run ARGS` in a subprocess: the CompletedProcess (text output)."""
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, "-m", "jaxrl_hb.run", *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, **kwargs)
+
+
+def read_records(run_dir, drop=("wall_time",)) -> list[dict]:
+    """metrics.jsonl of a run directory, without the fields in `drop`."""
+    import json
+    import pathlib
+
+    lines = (pathlib.Path(run_dir) / "metrics.jsonl").read_text().splitlines()
+    return [{k: v for k, v in json.loads(line).items() if k not in drop} for line in lines]
+
+
+def count_chunk_traces(monkeypatch) -> dict:
+    """Count the traces of DDPG's chunk program, by `learn`, in every runtime built after
+    this call: {False: n, True: m}. A trace is a compile, so a count above one per runtime
+    means the program was compiled again for a state or hparams of another shape or type.
+    """
+    from jaxrl_hb.algos.ddpg import recipe
+
+    counts = {False: 0, True: 0}
+    real_make = recipe.make_jax_env_loop
+
+    def counting_make(*args, **kwargs):
+        loop = real_make(*args, **kwargs)
+
+        def run_chunk(state, hparams, learn=True):
+            counts[learn] += 1  # runs only while jit traces
+            return loop.run_chunk(state, hparams, learn)
+
+        return Loop(init=loop.init, run_chunk=run_chunk)
+
+    monkeypatch.setattr(recipe, "make_jax_env_loop", counting_make)
+    return counts

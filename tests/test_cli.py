@@ -1,9 +1,9 @@
-"""The CLI end to end (subprocess, tiny budget) and its one-line errors on bad input."""
+"""The CLI end to end (subprocess, tiny budget; on the probe env, and once on real MJX
+Hopper), `jaxrl_hb.evaluate`, and their one-line errors on bad input."""
 
 import json
 import os
-import subprocess
-import sys
+import shutil
 
 import pytest
 
@@ -12,46 +12,21 @@ from jaxrl_hb.launch.cli import build_parser
 from jaxrl_hb.launch.train import main
 from jaxrl_hb.store.video import read_mp4
 
-from helpers import TINY, tensorboard_scalars
+from helpers import TINY, TINY_HOPPER, run_cli, tensorboard_scalars
 
 # Runs the CLI end to end (subprocesses or whole runs): `-m "not slow"` skips it.
 pytestmark = pytest.mark.slow
 
 
-@pytest.fixture(scope="module")
-def finished_run(tmp_path_factory):
-    """One tiny DDPG run (with training videos) that several tests read: (out, cmd, proc)."""
-    out = tmp_path_factory.mktemp("cli") / "run"
-    cmd = [
-        sys.executable,
-        "-m",
-        "jaxrl_hb.run",
-        "--algo",
-        "ddpg",
-        "--env",
-        "hopper",
-        "--seed",
-        "3",
-        "--gamma",
-        "0.95",
-        "--out",
-        str(out),
-        "--video-every",
-        "3",
-        *TINY,
-    ]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    return out, cmd, proc
-
-
-def test_cli_trains_and_fills_the_run_directory(finished_run):
-    out, cmd, proc = finished_run
+def test_cli_trains_and_fills_the_run_directory(ddpg_run, capsys):
+    out, args, proc = ddpg_run
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "compiling" in proc.stderr
     assert "steps/s" in proc.stderr and "ETA" in proc.stderr
 
     config = json.loads((out / "config.json").read_text())
     assert config["seed"] == 3 and config["gamma"] == 0.95 and config["num_envs"] == 2
+    assert config["env"] == "probe"
 
     records = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     assert [r["env_step"] for r in records] == [20, 40, 60, 80, 100]
@@ -71,18 +46,47 @@ def test_cli_trains_and_fills_the_run_directory(finished_run):
     result = json.loads((out / "eval.json").read_text())
     assert result["episodes"] == 2 and len(result["returns"]) == 2
     assert result["return_mean"] == pytest.approx(sum(result["returns"]) / 2, rel=1e-5)
-    assert all(1 <= n <= 1000 for n in result["lengths"])
+    assert result["lengths"] == [20, 20]  # the probe truncates every episode at 20 steps
 
-    # A greedy episode filmed at chunk 3 (env step 60) and at the end.
+    # A greedy episode filmed at chunk 3 (env step 60) and at the end: one probe frame
+    # per step, a 16-pixel band for its one action dimension.
+    assert sorted(os.listdir(out / "videos")) == ["step_100.mp4", "step_60.mp4"]
+    frames = read_mp4(str(out / "videos" / "step_100.mp4"))
+    assert frames.shape == (20, 16, 96, 3)
+
+    # the finished run is never overwritten without --force
+    before = (out / "metrics.jsonl").read_text()
+    assert main(args) == 2
+    assert "already holds a run" in capsys.readouterr().err
+    assert (out / "eval.json").exists() and (out / "metrics.jsonl").read_text() == before
+
+
+def test_a_tiny_hopper_run_and_the_replay_of_its_final_eval(tmp_path, capsys):
+    """The real env end to end: MJX Hopper trains, films through MuJoCo, and
+    `jaxrl_hb.evaluate` repeats its final eval (same keys, same episodes)."""
+    out = tmp_path / "run"
+    proc = run_cli(*TINY_HOPPER, "--video-every", "3", "--out", str(out), timeout=900)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "2 hopper envs per lane" in proc.stderr
+    records = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert [r["env_step"] for r in records] == [20, 40, 60, 80, 100]
+    assert records[-1]["critic_loss"] is not None and records[-1]["updates"] == 10 * 2
+    final = json.loads((out / "eval.json").read_text())
+    assert final["episodes"] == 2 and all(1 <= n <= 1000 for n in final["lengths"])
     assert sorted(os.listdir(out / "videos")) == ["step_100.mp4", "step_60.mp4"]
     frames = read_mp4(str(out / "videos" / "step_100.mp4"))
     assert frames.shape[1:] == (240, 320, 3) and len(frames) >= 1
 
-    # the finished run is never overwritten without --force
-    again = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    assert again.returncode == 2
-    assert "already holds a run" in again.stderr
-    assert (out / "eval.json").exists()
+    assert evaluate.main([str(out)]) == 0
+    result = json.loads((out / "evaluations" / "step_100" / "eval.json").read_text())
+    assert result["checkpoint_step"] == 100
+    assert result["lanes"][0]["returns"] == final["returns"]
+    assert result["lanes"][0]["lengths"] == final["lengths"]
+    video = result["video"]
+    frames = read_mp4(video["path"])
+    assert len(frames) == video["frames"] == -(-video["length"] // 4)  # every 4th step
+    assert 1 <= video["length"] <= 1000 and frames.shape[1:] == (240, 320, 3)
+    assert "greedy return" in capsys.readouterr().out
 
 
 BAD_INPUTS = [
@@ -175,9 +179,11 @@ def test_non_finite_loss_stops_the_run_and_keeps_good_checkpoints(tmp_path, caps
     assert not (out / "eval.json").exists()
 
 
-def test_evaluate_repeats_the_final_eval_and_films_an_episode(finished_run, capsys):
-    out, _, proc = finished_run
+def test_evaluate_repeats_the_final_eval_and_films_an_episode(ddpg_run, tmp_path, capsys):
+    run, _, proc = ddpg_run
     assert proc.returncode == 0, proc.stderr[-2000:]
+    out = tmp_path / "run"
+    shutil.copytree(run, out)  # evaluate writes evaluations/ into the run directory
     before = sorted(os.listdir(out))
     assert evaluate.main([str(out)]) == 0
     result = json.loads((out / "evaluations" / "step_100" / "eval.json").read_text())
@@ -187,15 +193,12 @@ def test_evaluate_repeats_the_final_eval_and_films_an_episode(finished_run, caps
     assert result["lanes"][0]["lengths"] == final["lengths"]
     video = result["video"]
     frames = read_mp4(video["path"])
-    assert len(frames) == video["frames"] == -(-video["length"] // 4)  # every 4th step
-    assert 1 <= video["length"] <= 1000
+    assert len(frames) == video["frames"] == video["length"] == 20  # one frame per step
     assert sorted(os.listdir(out)) == sorted(set(before) | {"evaluations"})  # nothing else
     assert "greedy return" in capsys.readouterr().out
 
 
 def _corrupt_copy(out, tmp_path):
-    import shutil
-
     copy = tmp_path / "corrupt"
     shutil.copytree(out, copy)
     for root, _, files in os.walk(copy / "checkpoints" / "100"):
@@ -216,8 +219,8 @@ def _corrupt_copy(out, tmp_path):
         ("corrupt", "checkpoint 100 cannot be read"),
     ],
 )
-def test_evaluate_bad_input_is_one_line(case, message, finished_run, tmp_path, capsys):
-    out, _, _ = finished_run
+def test_evaluate_bad_input_is_one_line(case, message, ddpg_run, tmp_path, capsys):
+    out, _, _ = ddpg_run
     argv = {
         "missing": [str(tmp_path / "nope")],
         "step": [str(out), "--step", "7"],

@@ -1,9 +1,9 @@
-"""DQN on real ALE Breakout through the CLI: run directory, metrics, eval, bad input, resume."""
+"""DQN through the CLI: run directory, metrics, eval, videos, resume (on the pixel probe),
+one run on real ALE Breakout, and bad input."""
 
 import json
 import os
-import subprocess
-import sys
+import shutil
 
 import pytest
 
@@ -11,57 +11,24 @@ from jaxrl_hb.launch import evaluate
 from jaxrl_hb.launch.train import main
 from jaxrl_hb.store.video import read_mp4
 
+from helpers import DQN_TINY_BREAKOUT, run_cli
+
 # Runs the CLI end to end (subprocesses or whole runs): `-m "not slow"` skips it.
 pytestmark = pytest.mark.slow
-
-DQN_TINY = [
-    "--algo",
-    "dqn",
-    "--env",
-    "breakout",
-    "--num-envs",
-    "2",
-    "--train-frequency",
-    "2",
-    "--periods-per-chunk",
-    "4",
-    "--chunk-unroll",
-    "1",
-    "--total-steps",
-    "96",
-    "--learning-starts",
-    "32",
-    "--memory-size",
-    "400",
-    "--batch-size",
-    "8",
-    "--eval-episodes",
-    "2",
-    "--eval-max-steps",
-    "150",
-    "--checkpoint-every",
-    "4",
-]
-
-
-def _run(*args):
-    cmd = [sys.executable, "-m", "jaxrl_hb.run", *DQN_TINY, *args]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=900)
 
 
 def _records(run_dir):
     return [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
 
 
-def test_dqn_breakout_run_directory_and_resume(tmp_path):
-    out = tmp_path / "run"
-    proc = _run("--out", str(out), "--seed", "5", "--video-every", "6")
+def test_dqn_run_directory(dqn_run):
+    out, _, proc = dqn_run
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "replay 2.7 MiB (1 x 400 transitions)" in proc.stderr  # memory printed at start
-    assert "ALE envs per lane" in proc.stderr and "steps/s" in proc.stderr
+    assert "2 pixel-probe envs per lane" in proc.stderr and "steps/s" in proc.stderr
 
     config = json.loads((out / "config.json").read_text())
-    assert config["algo"] == "dqn" and config["env"] == "breakout" and config["seed"] == 5
+    assert config["algo"] == "dqn" and config["env"] == "pixel-probe" and config["seed"] == 5
     records = _records(out)
     assert [r["env_step"] for r in records] == list(range(8, 97, 8))
     for key in ("episode_return", "episode_length", "loss", "q_mean", "epsilon"):
@@ -73,12 +40,50 @@ def test_dqn_breakout_run_directory_and_resume(tmp_path):
     assert sorted(os.listdir(out / "checkpoints")) == ["32", "64", "96"]
     assert {"losses.png", "returns.png"} <= set(os.listdir(out / "plots"))
     result = json.loads((out / "eval.json").read_text())
+    # Every pixel-probe game lasts 20 agent steps and scores the sum of its actions (0-3).
+    assert result["lengths"] == [20, 20]
+    assert all(0 <= r <= 60 and r == int(r) for r in result["returns"])
+    # Videos from the probe's RGB twin: during training (chunk 6, env step 48) and at the end.
+    assert sorted(os.listdir(out / "videos")) == ["step_48.mp4", "step_96.mp4"]
+
+
+def test_dqn_evaluate_replays_the_final_eval_and_resume_continues(dqn_run, tmp_path):
+    run, _, proc = dqn_run
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = tmp_path / "run"
+    shutil.copytree(run, out)
+    result = json.loads((out / "eval.json").read_text())
+    # `jaxrl_hb.evaluate` replays the final eval exactly and films one game.
+    assert evaluate.main([str(out)]) == 0
+    again = json.loads((out / "evaluations" / "step_96" / "eval.json").read_text())
+    assert again["lanes"][0]["returns"] == result["returns"]
+    assert again["lanes"][0]["lengths"] == result["lengths"]
+    video = again["video"]
+    frames = read_mp4(video["path"])
+    assert frames.shape == (video["length"] + 1, 84, 84, 3)  # first frame + one per step
+    assert video["length"] == 20  # a whole pixel-probe game
+
+    # Resume: params, replay, keys and counters come back; the host restarts its games.
+    resumed = run_cli("--resume", str(out), "--total-steps", "128")
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert "resumed from the checkpoint at env step 96" in resumed.stderr
+    steps = [r["env_step"] for r in _records(out)]
+    assert steps == list(range(8, 129, 8))  # complete, nothing repeated
+    assert sorted(os.listdir(out / "checkpoints"), key=int)[-1] == "128"
+
+
+def test_dqn_on_real_breakout_films_ale_and_evaluate_replays_it(tmp_path):
+    """The real env end to end: ALE Breakout trains, films through the RGB twin, and
+    `jaxrl_hb.evaluate` repeats its final eval (same seeds, same games)."""
+    out = tmp_path / "run"
+    proc = run_cli(*DQN_TINY_BREAKOUT, "--seed", "5", "--video-every", "6", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "2 breakout envs per lane" in proc.stderr
+    assert [r["env_step"] for r in _records(out)] == list(range(8, 97, 8))
+    result = json.loads((out / "eval.json").read_text())
     assert len(result["returns"]) == 2 and all(1 <= n <= 150 for n in result["lengths"])
     assert all(r >= 0 and r == int(r) for r in result["returns"])  # unclipped brick points
-
-    # Videos from ALE's RGB twin: during training (chunk 6, env step 48) and at the end.
     assert sorted(os.listdir(out / "videos")) == ["step_48.mp4", "step_96.mp4"]
-    # `jaxrl_hb.evaluate` replays the final eval exactly and films one game.
     assert evaluate.main([str(out)]) == 0
     again = json.loads((out / "evaluations" / "step_96" / "eval.json").read_text())
     assert again["lanes"][0]["returns"] == result["returns"]
@@ -88,23 +93,16 @@ def test_dqn_breakout_run_directory_and_resume(tmp_path):
     assert frames.shape == (video["length"] + 1, 210, 160, 3)  # first frame + one per step
     assert 1 <= video["length"] <= 150
 
-    # Resume: params, replay, keys and counters come back; ALE restarts its games.
-    resumed = subprocess.run(
-        [sys.executable, "-m", "jaxrl_hb.run", "--resume", str(out), "--total-steps", "128"],
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
-    assert resumed.returncode == 0, resumed.stderr[-3000:]
-    assert "resumed from the checkpoint at env step 96" in resumed.stderr
-    steps = [r["env_step"] for r in _records(out)]
-    assert steps == list(range(8, 129, 8))  # complete, nothing repeated
-    assert sorted(os.listdir(out / "checkpoints"), key=int)[-1] == "128"
-
 
 DQN_BAD_INPUTS = [
-    (["--algo", "dqn", "--env", "hopper"], "env='hopper' is invalid: must be 'breakout'"),
-    (["--env", "breakout"], "env='breakout' is invalid: must be 'hopper' for --algo ddpg"),
+    (
+        ["--algo", "dqn", "--env", "hopper"],
+        "env='hopper' is invalid: must be one of ('breakout', 'pixel-probe') for --algo dqn",
+    ),
+    (
+        ["--env", "breakout"],
+        "env='breakout' is invalid: must be one of ('hopper', 'probe') for --algo ddpg",
+    ),
     (["--algo", "dqn", "--train-frequency", "3"], "train-frequency=3"),
     (["--algo", "dqn", "--epsilon-end", "1.5"], "epsilon-end=1.5"),
     (["--algo", "dqn", "--lr", "0"], "lr=0.0"),

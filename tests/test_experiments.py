@@ -1,4 +1,5 @@
-"""experiments/: every experiment's budgets are valid runs; two run end to end at smoke."""
+"""experiments/: every experiment's budgets are valid runs; each runs end to end at smoke
+(on the probe env of its algorithm: the runner's work is the same on any env)."""
 
 import csv
 import glob
@@ -9,6 +10,7 @@ import shutil
 
 import pytest
 
+from experiments.runner import experiment
 from experiments.runner.experiment import (
     BUDGETS,
     RECORD_FILES,
@@ -85,9 +87,19 @@ def _smoke_params():
         yield pytest.param(folder, marks=marks, id=os.path.basename(folder))
 
 
+# The probe env each algorithm's smoke runs train on here.
+PROBE_ENV = {"ddpg": "probe", "dqn": "pixel-probe"}
+
+
 @pytest.mark.parametrize("folder", list(_smoke_params()))
-def test_smoke_budget_writes_figures_and_summary(folder, tmp_path, capsys):
+def test_smoke_budget_writes_figures_and_summary(folder, tmp_path, capsys, monkeypatch):
     spec, figures, run = load_spec(folder), tmp_path / "figures", tmp_path / "run"
+    real_argv = experiment.run_argv
+    monkeypatch.setattr(
+        experiment,
+        "run_argv",
+        lambda spec, budget, out: real_argv(spec, budget, out) + ["--env", PROBE_ENV[spec["algo"]]],
+    )
     code = main(folder, ["--out", str(run), "--figures-dir", str(figures)])
     assert code == 0
     figure_names = ["smoke_curves.png", "smoke_return.png", "smoke_run", "smoke_summary.csv"]
@@ -131,6 +143,7 @@ def test_smoke_budget_writes_figures_and_summary(folder, tmp_path, capsys):
         assert float(row["final_return_mean"]) == pytest.approx(sum(members) / len(members))
     config = json.loads((run / "config.json").read_text())
     assert config["preset"] == spec["preset"]
+    assert config["env"] == PROBE_ENV[spec["algo"]]
     assert config["total_steps"] == plan["flags"]["total_steps"]
     if os.path.basename(folder) == "ddpg_memory":  # the cheapest: rerunning resumes it
         before = (run / "metrics.jsonl").read_text()

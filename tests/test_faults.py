@@ -16,15 +16,14 @@ from jaxrl_hb.launch.train import EXIT_WRITE_FAILED, main
 from jaxrl_hb.store import lock as runlock
 from jaxrl_hb.store import rundir
 
-from helpers import TINY
+from helpers import TINY, TINY_RUN, read_records
 
 # Trains tiny runs in-process through the CLI's main.
 pytestmark = pytest.mark.slow
 
 
 def _records(run_dir):
-    lines = (run_dir / "metrics.jsonl").read_text().splitlines()
-    return [{k: v for k, v in json.loads(line).items() if k != "wall_time"} for line in lines]
+    return read_records(run_dir)
 
 
 def _returns(run_dir):
@@ -39,10 +38,12 @@ def _error_line(capsys) -> str:
     return errors[0]
 
 
-@pytest.fixture(scope="module")
-def uninterrupted(tmp_path_factory):
-    out = tmp_path_factory.mktemp("faults") / "full"
-    assert main([*TINY, "--out", str(out)]) == 0
+@pytest.fixture
+def uninterrupted(ddpg_run):
+    """The shared finished run of TINY_RUN (read only): what every faulted run of the
+    same flags must end equal to once resumed."""
+    out, _, proc = ddpg_run
+    assert proc.returncode == 0, proc.stderr[-2000:]
     return out
 
 
@@ -95,7 +96,7 @@ def test_an_injected_enospc_stops_cleanly_and_resume_finishes_bit_identically(
 
     out = tmp_path / "run"
     monkeypatch.setattr(checkpoint, "save", failing_save)
-    assert main([*TINY, "--out", str(out)]) == EXIT_WRITE_FAILED
+    assert main([*TINY_RUN, "--out", str(out)]) == EXIT_WRITE_FAILED
     line = _error_line(capsys)
     assert line.startswith("error: writing the checkpoint at env step 80 failed (No space left")
     _assert_stopped_cleanly(out, 40, line)
@@ -136,7 +137,7 @@ def test_a_disk_that_fills_mid_run_stops_it_cleanly_and_resume_finishes_it(
             _fill(disk)
 
     monkeypatch.setattr(run, "write_records", write_then_fill)
-    assert main([*TINY, "--out", str(out)]) == EXIT_WRITE_FAILED
+    assert main([*TINY_RUN, "--out", str(out)]) == EXIT_WRITE_FAILED
     line = _error_line(capsys)
     assert "failed (No space left on device); " in line, line
     _assert_stopped_cleanly(out, 40, line)
@@ -150,7 +151,8 @@ def test_a_disk_that_fills_mid_run_stops_it_cleanly_and_resume_finishes_it(
 
 def test_a_filesystem_too_small_for_the_checkpoints_is_refused_before_start(small_fs, capsys):
     disk = small_fs("256k")
-    assert main([*TINY, "--out", str(disk / "run")]) == 2
+    # 20,000 probe transitions: ~0.4 MiB of replay in each checkpoint
+    assert main([*TINY, "--memory-size", "20000", "--out", str(disk / "run")]) == 2
     line = _error_line(capsys)
     assert "needs ~" in line and "for 4 checkpoints (3 kept + 1 being written)" in line, line
     assert "free on" in line and not (disk / "run").exists()
@@ -173,7 +175,7 @@ def test_one_writer_per_run_directory(uninterrupted, tmp_path, capsys):
         held_by = f"is in use by a live run (pid {os.getpid()} on "
         assert main(["--resume", str(run_dir)]) == 2
         assert held_by in _error_line(capsys)
-        assert main([*TINY, "--out", str(run_dir), "--force"]) == 2
+        assert main([*TINY_RUN, "--out", str(run_dir), "--force"]) == 2
         assert held_by in _error_line(capsys)
         assert (run_dir / "eval.json").exists()  # nothing of the live run was touched
         (run_dir / "checkpoints" / "120.orbax-checkpoint-tmp-1").mkdir()
@@ -206,7 +208,7 @@ def test_a_failed_plot_or_video_is_a_warning_and_the_run_finishes(
     monkeypatch.setattr(plots, "plot_run", broken)
     monkeypatch.setattr(video, "write_mp4", broken)
     out = tmp_path / "run"
-    assert main([*TINY, "--out", str(out), "--video-every", "3"]) == 0
+    assert main([*TINY_RUN, "--out", str(out), "--video-every", "3"]) == 0
     err = capsys.readouterr().err
     assert "warning: drawing the plots failed (OSError: [Errno 5] Input/output error)" in err
     assert "warning: the video failed" in err
@@ -229,7 +231,7 @@ def test_a_failed_metrics_write_stops_cleanly_and_resume_finishes_bit_identicall
 
     out = tmp_path / "run"
     monkeypatch.setattr(run_logging.JsonlWriter, "write", failing_write)
-    assert main([*TINY, "--out", str(out)]) == EXIT_WRITE_FAILED
+    assert main([*TINY_RUN, "--out", str(out)]) == EXIT_WRITE_FAILED
     line = _error_line(capsys)
     assert line.startswith("error: writing metrics at env step 60 failed (No space left"), line
     _assert_stopped_cleanly(out, 40, line)

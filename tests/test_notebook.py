@@ -29,7 +29,7 @@ def test_explore_notebook_runs_on_a_sweep(sweep_and_single, tmp_path, monkeypatc
     ).execute()  # raises CellExecutionError on the first failing cell
     outputs = [o for cell in notebook.cells if cell.cell_type == "code" for o in cell.outputs]
     text = "".join(o.get("text", "") for o in outputs)
-    assert "ddpg on hopper, preset default: 8 lane(s), 40 records, last env step 100" in text
+    assert "ddpg on probe, preset default: 8 lane(s), 40 records, last env step 100" in text
     assert "gamma  memory_size  n_seeds" in text  # the sweep's summary table
     images = [o for o in outputs if "image/png" in o.get("data", {})]
     # run curves, aggregate figures, the experiment beside the paper, rollout frames

@@ -112,7 +112,7 @@ def test_every_registry_entry_is_complete_and_owns_its_fields():
         assert isinstance(algorithm, Algorithm) and algorithm.name == name
         assert "default" in algorithm.presets and "paper" in algorithm.presets
         config = validate(from_preset("default", algo=name))
-        assert config.env == algorithm.env
+        assert config.env == algorithm.envs[0]  # its default env is the first it lists
         # Its run config is the shared fields plus its own settings, owned by it alone.
         own = {f.name for f in dataclasses.fields(algorithm.settings)}
         shared = {f.name for f in dataclasses.fields(RunConfig)}

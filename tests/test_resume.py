@@ -1,4 +1,5 @@
-"""Resume is exact; SIGTERM checkpoints and exits 130; kill -9 loses only the last chunks."""
+"""Resume is exact and compiles each chunk program once; SIGTERM checkpoints and exits
+130; kill -9 loses only the last chunks (all on the probe env)."""
 
 import json
 import os
@@ -11,20 +12,14 @@ import pytest
 
 from jaxrl_hb.launch.train import main
 
-from helpers import TINY
+from helpers import TINY, TINY_RUN, count_chunk_traces, read_records
 
 # Runs the CLI end to end (subprocesses or whole runs): `-m "not slow"` skips it.
 pytestmark = pytest.mark.slow
 
 
-def _run(*args, timeout=600):
-    cmd = [sys.executable, "-m", "jaxrl_hb.run", *TINY, *args]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
-
-
 def _records(path):
-    lines = (path / "metrics.jsonl").read_text().splitlines()
-    return [{k: v for k, v in json.loads(line).items() if k != "wall_time"} for line in lines]
+    return read_records(path)
 
 
 def _final_params(run_dir):
@@ -38,26 +33,31 @@ def _final_params(run_dir):
     return restored["agent"]
 
 
-def test_stopped_and_resumed_run_is_bit_identical_to_uninterrupted(tmp_path):
+def test_stopped_and_resumed_run_is_bit_identical_and_compiles_each_chunk_once(
+    ddpg_run, tmp_path, monkeypatch, capsys
+):
+    import jax
     import numpy as np
 
-    full, split = tmp_path / "full", tmp_path / "split"
-    assert _run("--out", str(full)).returncode == 0
-    first = _run("--out", str(split), "--total-steps", "60")
-    assert first.returncode == 0, first.stderr[-2000:]
-    resumed = subprocess.run(
-        [sys.executable, "-m", "jaxrl_hb.run", "--resume", str(split), "--total-steps", "100"],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert resumed.returncode == 0, resumed.stderr[-2000:]
-    assert "resumed from the checkpoint at env step 60" in resumed.stderr
+    full, _, proc = ddpg_run  # TINY_RUN to 100 env steps, uninterrupted
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    split = tmp_path / "split"
+    traces = count_chunk_traces(monkeypatch)
+    assert main([*TINY_RUN, "--out", str(split), "--total-steps", "60"]) == 0
+    # Chunk 1 (to step 20) collects only; chunks 2-3 learn: one program each, each traced
+    # once, whatever the chunk.
+    assert traces == {False: 1, True: 1}
+    capsys.readouterr()
+    assert main(["--resume", str(split), "--total-steps", "100"]) == 0
+    assert "resumed from the checkpoint at env step 60" in capsys.readouterr().err
+    # The resumed run builds its programs anew: its two learning chunks trace one, so the
+    # restored state has the shapes, dtypes and shardings of a fresh one.
+    assert traces == {False: 1, True: 2}
     assert _records(split) == _records(full)
     a, b = _final_params(full), _final_params(split)
     for name in ("actor_params", "critic_params", "target_critic_params", "critic_opt_state"):
-        leaves_a = [np.asarray(x) for x in __import__("jax").tree.leaves(a[name])]
-        leaves_b = [np.asarray(x) for x in __import__("jax").tree.leaves(b[name])]
+        leaves_a = [np.asarray(x) for x in jax.tree.leaves(a[name])]
+        leaves_b = [np.asarray(x) for x in jax.tree.leaves(b[name])]
         assert all(np.array_equal(x, y) for x, y in zip(leaves_a, leaves_b, strict=True))
     assert json.loads((split / "config.json").read_text())["total_steps"] == 100
 
@@ -121,17 +121,10 @@ def test_resume_refuses_bad_directories_with_one_line(tmp_path, capsys):
     assert "unknown fields ['warp_drive']" in _one_line_error(["--resume", str(tmp_path)], capsys)
 
 
-@pytest.fixture(scope="module")
-def finished_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("done") / "run"
-    proc = _run("--out", str(out), "--total-steps", "40")
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    return out
-
-
-def test_corrupt_or_mismatched_checkpoint_is_one_line(finished_run, tmp_path, capsys):
+def test_corrupt_or_mismatched_checkpoint_is_one_line(ddpg_run, tmp_path, capsys):
     import shutil
 
+    finished_run = ddpg_run[0]
     broken = tmp_path / "broken"
     shutil.copytree(finished_run, broken)
     for root, _, files in os.walk(broken / "checkpoints"):

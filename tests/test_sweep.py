@@ -1,4 +1,5 @@
-"""Sweeps from the CLI: grids of seeds x hyperparameters as lanes of one vmapped program."""
+"""Sweeps from the CLI (on the probe env): grids of seeds x hyperparameters as lanes of one
+vmapped program, on one device, two devices and two processes."""
 
 import json
 import os

@@ -1,12 +1,15 @@
-"""Videos: the MP4 writer, Hopper rendering through MuJoCo (EGL), Breakout's RGB twin."""
+"""Videos: the MP4 writer, Hopper rendering through MuJoCo (EGL), Breakout's RGB twin, and
+the probes' frames."""
 
 import cv2
 import numpy as np
 import pytest
 
-from jaxrl_hb.envs.atari import BreakoutHost, BreakoutRGBTwin
+from jaxrl_hb.envs.atari import BreakoutHost, BreakoutRGBTwin, CountingHost, CountingRGBTwin
 from jaxrl_hb.envs.hopper import load_mj_model
-from jaxrl_hb.store.video import read_mp4, render_hopper, write_mp4
+from jaxrl_hb.envs.hopper import render as render_hopper
+from jaxrl_hb.envs.probe import render_probe_actions
+from jaxrl_hb.store.video import read_mp4, write_mp4
 
 
 def test_mp4_round_trip_keeps_frames_and_fps(tmp_path):
@@ -64,3 +67,32 @@ def test_rgb_twin_plays_the_same_game_as_the_host():
     assert lives_lost > 0 and points > 0  # the check covered scoring and life losses
     host.close()
     twin.close()
+
+
+def test_probe_frames_draw_the_action_against_the_target():
+    # actions -1, 0.5 (the target) and 1 in a 96-pixel band over [-1, 1]: columns 0, 71, 95.
+    frames = render_probe_actions(np.array([[-1.0], [0.5], [1.0]]), target=0.5)
+    assert frames.shape == (3, 16, 96, 3) and frames.dtype == np.uint8
+    row = 8  # inside the band
+    assert frames[0, row, 0].tolist() == [255, 24, 24]  # the action, red on dark grey
+    assert frames[0, row, 71].tolist() == [24, 255, 24]  # the target, green
+    assert frames[1, row, 71].tolist() == [255, 255, 24]  # on target: red and green meet
+    assert frames[2, row, 95].tolist() == [255, 24, 24]
+    assert frames[2, row, 50].tolist() == [24, 24, 24]  # nothing drawn elsewhere
+    assert (frames[:, 0] == 24).all()  # the band's edge rows stay background
+    two_dims = render_probe_actions(np.array([[0.5, -1.0]]), target=0.5)
+    assert two_dims.shape == (1, 32, 96, 3) and two_dims[0, 24, 0, 0] == 255
+
+
+def test_counting_rgb_twin_plays_the_same_game_as_its_host():
+    seeds = np.array([3, 40])
+    host, twin = (
+        CountingHost(2, game_length=5, life_every=2),
+        CountingRGBTwin(2, game_length=5, life_every=2),
+    )
+    obs, rgb = host.reset(seeds), twin.reset(seeds)
+    for step in range(12):
+        assert rgb.shape == (2, 84, 84, 3)
+        np.testing.assert_array_equal(rgb, np.repeat(obs[:, -1, :, :, None], 3, -1))
+        actions = np.array([step % 4, (step + 1) % 4])
+        obs, rgb = host.step(actions).obs, twin.step(actions)

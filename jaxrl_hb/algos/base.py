@@ -46,7 +46,7 @@ class Algorithm(NamedTuple):
     """
 
     name: str
-    env: str  # the env it trains on (--env)
+    envs: tuple  # the `envs.registry` names it trains on (--env), its default first
     # Frozen dataclass of the fields only this algorithm reads; those declared with
     # sweep=True (and the shared ones) are its hyperparameters (`core.fields.to_hparams`).
     settings: type
@@ -64,12 +64,13 @@ class Algorithm(NamedTuple):
     expected_returns: dict = {}
 
 
-def algorithm_from(name: str, env: str, config, recipe) -> Algorithm:
+def algorithm_from(name: str, envs: tuple, config, recipe) -> Algorithm:
     """The entry of an algorithm folder, from its `config` and `recipe` modules by the
-    names every folder gives them (README, "Adding an algorithm")."""
+    names every folder gives them (README, "Adding an algorithm"); `envs`: the registry
+    names of the envs it trains, its default first."""
     return Algorithm(
         name=name,
-        env=env,
+        envs=tuple(envs),
         settings=config.Settings,
         presets=config.PRESETS,
         validate=config.validate,

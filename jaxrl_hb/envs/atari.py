@@ -284,3 +284,29 @@ class CountingHost:
 
     def close(self) -> None:
         pass
+
+
+class CountingRGBTwin:
+    """RGB frames of the games a `CountingHost` of the same settings plays, for videos.
+
+    A second CountingHost given the same seeds and actions plays the identical game (it is
+    deterministic); its newest greyscale frame is repeated over three channels.
+    """
+
+    def __init__(self, num_envs: int, **settings):
+        self._host = CountingHost(num_envs, **settings)
+
+    @staticmethod
+    def _rgb(obs: np.ndarray) -> np.ndarray:
+        return np.repeat(obs[:, -1, :, :, None], 3, axis=-1)
+
+    def reset(self, seeds: np.ndarray) -> np.ndarray:
+        """uint8 [envs, 84, 84, 3]: the first frame of each game."""
+        return self._rgb(self._host.reset(seeds))
+
+    def step(self, actions: np.ndarray) -> np.ndarray:
+        """uint8 [envs, 84, 84, 3] after the agent step `actions`."""
+        return self._rgb(self._host.step(actions).obs)
+
+    def close(self) -> None:
+        self._host.close()

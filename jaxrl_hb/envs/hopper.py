@@ -17,6 +17,7 @@ import chex
 import jax
 import jax.numpy as jnp
 import mujoco
+import numpy as np
 
 # mujoco-mjx prints "Failed to import warp" twice when its optional GPU backend (warp) is
 # not installed. That is expected here, and a newcomer would read it as an error.
@@ -50,6 +51,8 @@ HEALTHY_ANGLE_RANGE = (-0.2, 0.2)
 RESET_NOISE_SCALE = 5e-3
 MAX_EPISODE_STEPS = 1000
 OBS_VELOCITY_CLIP = 10.0
+VIDEO_SIZE = (240, 320)  # (height, width) of rendered frames
+VIDEO_FRAME_STRIDE = 4  # render every 4th env step: 125 Hz physics -> ~31 fps real time
 
 
 def hopper_xml_path() -> str:
@@ -196,3 +199,25 @@ class HopperMJX:
         )
         obs = jnp.where(done[:, None], observation(start_qpos, start_qvel), next_obs)
         return EnvState(physics=data, obs=obs, final_obs=next_obs, key=key, **stats)
+
+
+def render(mj_model: mujoco.MjModel, qpos, size: tuple = VIDEO_SIZE):
+    """Render Hopper states qpos [T, nq] to uint8 RGB frames [T, H, W, 3].
+
+    MJX has no renderer, so each state is copied into a native `MjData` and drawn with
+    `mujoco.Renderer` (`MUJOCO_GL=egl` on a machine without a display). The camera
+    tracks the torso from the side, as gymnasium's Hopper-v5 default view.
+    """
+    data = mujoco.MjData(mj_model)
+    camera = mujoco.MjvCamera()
+    camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+    camera.trackbodyid = 1  # the torso
+    camera.distance, camera.elevation, camera.azimuth = 3.0, -20.0, 90.0
+    frames = np.zeros((len(qpos),) + tuple(size) + (3,), np.uint8)
+    with mujoco.Renderer(mj_model, *size) as renderer:
+        for index, state in enumerate(np.asarray(qpos, np.float64)):
+            data.qpos[:] = state
+            mujoco.mj_forward(mj_model, data)  # the tracking camera needs body centres of mass
+            renderer.update_scene(data, camera=camera)
+            frames[index] = renderer.render()
+    return frames

@@ -3,9 +3,10 @@
 `ChainProbe`: a discrete chain MDP with exact Q* for DQN (below).
 `ConstantRewardProbe`: obs are Gaussian noise (uninformative), reward is
 `1 - penalty * |a - target|^2`, episodes never terminate and are truncated after
-`max_episode_steps`. With bootstrapping through truncation the optimal critic is
-Q*(s, a) = r(a) + gamma / (1 - gamma) (so 1 / (1 - gamma) at the best action, or
-everywhere when penalty = 0), and the optimal policy is a = target.
+`max_episode_steps`. Its state keeps the last action taken (`physics`, [envs, action_dim];
+zero after a reset), which is what its video frames draw. With bootstrapping through
+truncation the optimal critic is Q*(s, a) = r(a) + gamma / (1 - gamma) (so 1 / (1 - gamma)
+at the best action, or everywhere when penalty = 0), and the optimal policy is a = target.
 """
 
 import dataclasses
@@ -13,6 +14,7 @@ import dataclasses
 import chex
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jaxrl_hb.envs.base import EnvState, advance_episode_stats, zeros_like_episode_stats
 
@@ -35,8 +37,13 @@ class ConstantRewardProbe:
     def reset(self, key: chex.PRNGKey) -> EnvState:
         key, obs_key = jax.random.split(key)
         obs = self._obs(obs_key)
+        last_action = jnp.zeros((self.num_envs, self.action_dim), jnp.float32)
         return EnvState(
-            physics=(), obs=obs, final_obs=obs, key=key, **zeros_like_episode_stats(self.num_envs)
+            physics=last_action,
+            obs=obs,
+            final_obs=obs,
+            key=key,
+            **zeros_like_episode_stats(self.num_envs),
         )
 
     def step(self, state: EnvState, action: chex.Array) -> EnvState:
@@ -47,7 +54,37 @@ class ConstantRewardProbe:
             state, self.reward(action), terminated, self.max_episode_steps
         )
         # Obs are i.i.d. noise, so the first obs of a new episode is just the next draw.
-        return EnvState(physics=(), obs=next_obs, final_obs=next_obs, key=key, **stats)
+        last_action = jnp.asarray(action, jnp.float32).reshape(self.num_envs, self.action_dim)
+        return EnvState(physics=last_action, obs=next_obs, final_obs=next_obs, key=key, **stats)
+
+
+# Probe videos: one frame per step, a band per action dimension.
+PROBE_BAND_HEIGHT, PROBE_FRAME_WIDTH = 16, 96
+PROBE_FPS = 10.0
+
+
+def render_probe_actions(actions, target: float) -> np.ndarray:
+    """actions float [T, action_dim] in [-1, 1] -> uint8 RGB frames [T, 16 * action_dim, 96].
+
+    Each frame draws, per action dimension, the target as a green column and the action as
+    a red one on a dark band spanning [-1, 1]; where they meet the column is yellow, so a
+    policy that has found the target shows one yellow column per band.
+    """
+    actions = np.clip(np.asarray(actions, np.float32), -1.0, 1.0)
+    steps, dims = actions.shape
+    width = PROBE_FRAME_WIDTH
+    frames = np.full((steps, dims * PROBE_BAND_HEIGHT, width, 3), 24, np.uint8)
+
+    def column(value):
+        return np.rint((np.asarray(value) + 1.0) / 2.0 * (width - 1)).astype(int)
+
+    target_x = int(column(min(max(target, -1.0), 1.0)))
+    for dim in range(dims):
+        rows = slice(dim * PROBE_BAND_HEIGHT + 2, (dim + 1) * PROBE_BAND_HEIGHT - 2)
+        frames[:, rows, target_x, 1] = 255
+        for t, x in enumerate(column(actions[:, dim])):
+            frames[t, rows, x, 0] = 255
+    return frames
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -33,8 +33,9 @@ from jaxrl_hb.core.fields import (
     setting,
 )
 
-# Each algorithm with the env it trains on.
-ENV_OF = {name: algorithm.env for name, algorithm in ALGOS.items()}
+# Each algorithm with the envs it trains on (`envs.registry` names), and its default one.
+ENVS_OF = {name: algorithm.envs for name, algorithm in ALGOS.items()}
+ENV_OF = {name: envs[0] for name, envs in ENVS_OF.items()}
 ALGO_NAMES = tuple(ALGOS)
 DEFAULT_ALGO = ALGO_NAMES[0]
 PRESET_NAMES = {name: sorted(algorithm.presets) for name, algorithm in ALGOS.items()}
@@ -57,7 +58,7 @@ class RunConfig:
     this class, so that `validate` names the bad algo)."""
 
     algo: str = setting(DEFAULT_ALGO, f"algorithm, one of {ALGO_NAMES}")
-    env: str = setting("", f"environment, the algorithm's: {ENV_OF}")
+    env: str = setting("", f"environment, one of the algorithm's (default first): {ENVS_OF}")
     preset: str = setting("default", f"hyperparameter preset of the --algo: {PRESET_NAMES}")
     total_steps: int = setting(
         150_000, "env steps to train for, summed over parallel envs", check=positive_integer()
@@ -180,8 +181,8 @@ def validate(config: RunConfig) -> RunConfig:
     """Raise ConfigError naming the first bad field; return the config unchanged if fine."""
     if config.algo not in ALGOS:
         reject(config, "algo", f"one of {ALGO_NAMES}")
-    if config.env != ENV_OF[config.algo]:
-        reject(config, "env", f"{ENV_OF[config.algo]!r} for --algo {config.algo} (pairs: {ENV_OF})")
+    if config.env not in ENVS_OF[config.algo]:
+        reject(config, "env", f"one of {ENVS_OF[config.algo]} for --algo {config.algo}")
     if config.preset not in PRESETS[config.algo]:
         reject(config, "preset", f"one of {sorted(PRESETS[config.algo])}")
     check_fields(config)  # each field alone; what relates fields follows

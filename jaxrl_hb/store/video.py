@@ -1,18 +1,14 @@
-"""Episode videos: MP4 files from RGB frames, and Hopper frames from the MuJoCo renderer.
+"""Episode videos: MP4 files from RGB frames.
 
-Breakout's RGB frames come from `envs.atari.BreakoutRGBTwin`; Hopper's are rendered here
-from the qpos trajectory of an MJX rollout (MJX has no renderer, so each state is copied
-into a native `MjData` and drawn with `mujoco.Renderer`, which needs `MUJOCO_GL=egl` on a
-machine without a display).
+The frames come from each env's own drawing, named by its `envs.registry` entry:
+Hopper's from the MuJoCo renderer (`envs.hopper.render`), Breakout's from
+`envs.atari.BreakoutRGBTwin`, the probes' from their state.
 """
 
 import os
 from typing import NamedTuple
 
 import numpy as np
-
-VIDEO_SIZE = (240, 320)  # (height, width) of rendered Hopper frames
-HOPPER_FRAME_STRIDE = 4  # render every 4th env step: 125 Hz physics -> ~31 fps real time
 
 
 class EpisodeVideo(NamedTuple):
@@ -55,25 +51,3 @@ def read_mp4(path: str) -> np.ndarray:
         frames.append(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB))
     capture.release()
     return np.stack(frames) if frames else np.zeros((0, 0, 0, 3), np.uint8)
-
-
-def render_hopper(mj_model, qpos: np.ndarray, size: tuple = VIDEO_SIZE) -> np.ndarray:
-    """Render Hopper states qpos [T, nq] to uint8 RGB frames [T, H, W, 3].
-
-    The camera tracks the torso from the side, as gymnasium's Hopper-v5 default view.
-    """
-    import mujoco  # MUJOCO_GL defaults to egl: set in jaxrl_hb/__init__.py
-
-    data = mujoco.MjData(mj_model)
-    camera = mujoco.MjvCamera()
-    camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-    camera.trackbodyid = 1  # the torso
-    camera.distance, camera.elevation, camera.azimuth = 3.0, -20.0, 90.0
-    frames = np.zeros((len(qpos),) + tuple(size) + (3,), np.uint8)
-    with mujoco.Renderer(mj_model, *size) as renderer:
-        for index, state in enumerate(np.asarray(qpos, np.float64)):
-            data.qpos[:] = state
-            mujoco.mj_forward(mj_model, data)  # the tracking camera needs body centres of mass
-            renderer.update_scene(data, camera=camera)
-            frames[index] = renderer.render()
-    return frames

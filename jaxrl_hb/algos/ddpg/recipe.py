@@ -1,5 +1,6 @@
-"""DDPG's recipe: MJX Hopper envs, the uniform device replay and the agent, wired to the
-jitted loop (`loop.py`) as a laned `Runtime`, plus its `Policy` and memory estimate.
+"""DDPG's recipe: the config's pure-JAX env (`envs.registry`: MJX Hopper, or the probe),
+the uniform device replay and the agent, wired to the jitted loop (`loop.py`) as a laned
+`Runtime`, plus its `Policy` and memory estimate.
 """
 
 from collections.abc import Callable
@@ -15,7 +16,8 @@ from jaxrl_hb.core.sharding import describe, lane_sharding
 from jaxrl_hb.core.trees import tree_nbytes
 from jaxrl_hb.engine.loop import Loop, make_jax_env_loop
 from jaxrl_hb.engine.rollout import make_evaluate
-from jaxrl_hb.envs.hopper import HopperMJX
+from jaxrl_hb.envs.base import Env
+from jaxrl_hb.envs.registry import ENVS, JaxEnvEntry
 from jaxrl_hb.replay.uniform import (
     ReplayBuffer,
     buffer_nbytes,
@@ -23,12 +25,10 @@ from jaxrl_hb.replay.uniform import (
     make_uniform_buffer,
 )
 
-OBS_DIM, ACTION_DIM = HopperMJX.obs_dim, HopperMJX.action_dim
-
 
 class Components(NamedTuple):
-    env: HopperMJX
-    eval_env: HopperMJX
+    env: Env
+    eval_env: Env
     agent: Agent
     buffer: ReplayBuffer
     trainer: Loop
@@ -36,15 +36,25 @@ class Components(NamedTuple):
     hparams: object
 
 
+def env_entry(config) -> JaxEnvEntry:
+    """The registry entry of the config's env (`validate` has checked it is DDPG's)."""
+    return ENVS[config.env]
+
+
+def make_env(config, num_envs: int) -> Env:
+    return env_entry(config).make(num_envs, config)
+
+
 def replay_nbytes(config) -> int:
     """Replay memory (one lane) the config will allocate, known without building the env."""
-    return buffer_nbytes(config.memory_size, example_transition(OBS_DIM, ACTION_DIM))
+    entry = env_entry(config)
+    return buffer_nbytes(config.memory_size, example_transition(entry.obs_dim, entry.action_dim))
 
 
 def env_nbytes(config, num_lanes: int) -> int:
     """Env state of every lane's training envs plus the eval envs, from shapes only."""
     key = jax.random.key(config.seed)  # eval_shape reads only its shape: no values are drawn
-    per_env = tree_nbytes(jax.eval_shape(HopperMJX(num_envs=1).reset, key))
+    per_env = tree_nbytes(jax.eval_shape(make_env(config, 1).reset, key))
     return per_env * num_lanes * (config.num_envs + config.eval_episodes)
 
 
@@ -58,10 +68,11 @@ def memory_settings(config) -> dict[str, str]:
 
 
 def build_agent(config) -> Agent:
-    """DDPG with the config's network sizes, on Hopper's shapes (no state is built)."""
+    """DDPG with the config's network sizes, on its env's shapes (no state is built)."""
+    entry = env_entry(config)
     return make_ddpg(
-        OBS_DIM,
-        ACTION_DIM,
+        entry.obs_dim,
+        entry.action_dim,
         config.actor_hidden,
         config.critic_hidden,
         config.critic_layer_norm,
@@ -75,41 +86,43 @@ def build_agent(config) -> Agent:
 
 
 def build_policy(config, lanes: list) -> Policy:
-    """Greedy evaluation and video of DDPG lanes on their own MJX Hopper envs."""
+    """Greedy evaluation and video of DDPG lanes on their own eval envs."""
     agent = build_agent(config)
-    eval_env = HopperMJX(num_envs=config.eval_episodes, physics=config.physics)
-    return hopper_policy(agent, make_evaluate(eval_env, agent), config, lane_sharding(len(lanes)))
+    eval_env = make_env(config, config.eval_episodes)
+    return laned_policy(agent, make_evaluate(eval_env, agent), config, lane_sharding(len(lanes)))
 
 
-def hopper_policy(agent: Agent, evaluate: Callable, config, sharding) -> Policy:
+def laned_policy(agent: Agent, evaluate: Callable, config, sharding) -> Policy:
     """The laned Policy around one-lane `evaluate(agent_state, key)`, lanes per `sharding`."""
     return Policy(
         agent=agent,
         evaluate=jax.jit(jax.vmap(evaluate), in_shardings=sharding, out_shardings=sharding),
-        record=make_hopper_recorder(agent, config),
+        record=make_recorder(agent, config),
     )
 
 
-def make_hopper_recorder(agent: Agent, config) -> Callable:
-    """record(agent_state [lanes], lane, key) -> EpisodeVideo of one greedy Hopper episode."""
-    from jaxrl_hb.store.video import HOPPER_FRAME_STRIDE, EpisodeVideo, render_hopper
+def make_recorder(agent: Agent, config) -> Callable:
+    """record(agent_state [lanes], lane, key) -> EpisodeVideo of one greedy episode: the
+    env entry's trace of every state acted in, drawn by its `render`."""
+    from jaxrl_hb.store.video import EpisodeVideo
 
-    env = HopperMJX(num_envs=1, physics=config.physics)
-    rollout = jax.jit(make_evaluate(env, agent, record=lambda state: state.physics.qpos))
+    entry = env_entry(config)
+    env = entry.make(1, config)
+    rollout = jax.jit(make_evaluate(env, agent, record=entry.trace))
 
     def record(agent_state, lane: int, key) -> EpisodeVideo:
         one_lane = jax.tree.map(lambda x: x[lane], agent_state)
-        total, length, qpos = jax.device_get(rollout(one_lane, key))
+        total, length, trace = jax.device_get(rollout(one_lane, key))
         steps = int(length[0])
-        frames = render_hopper(env.mj_model, qpos[:steps, 0][::HOPPER_FRAME_STRIDE])
-        fps = 1.0 / (env.dt * HOPPER_FRAME_STRIDE)
+        first_env = jax.tree.map(lambda x: x[:, 0], trace)  # [max_episode_steps, ...]
+        frames, fps = entry.render(env, first_env, steps)
         return EpisodeVideo(frames=frames, fps=fps, score=float(total[0]), length=steps)
 
     return record
 
 
 def build_runtime(config, lanes: list) -> Runtime:
-    """The laned runtime of DDPG on MJX Hopper (`config`: the static shared settings)."""
+    """The laned runtime of DDPG on its env (`config`: the static shared settings)."""
     parts = build(config, len(lanes))
     # Every state leaf, hparam and key has a leading [lanes] axis: one sharding fits all.
     sharding = lane_sharding(len(lanes))
@@ -135,18 +148,18 @@ def build_runtime(config, lanes: list) -> Runtime:
     return Runtime(
         init=jax.jit(parts.trainer.init, in_shardings=sharding, out_shardings=sharding),
         run_chunk=run_chunk,
-        policy=hopper_policy(parts.agent, parts.evaluate, config, sharding),
+        policy=laned_policy(parts.agent, parts.evaluate, config, sharding),
         reattach=lambda state: state,
         close=lambda: None,
-        description=f"{config.num_envs} MJX envs per lane, "
+        description=f"{config.num_envs} {config.env} envs per lane (JAX), "
         f"{config.updates_per_step} updates per vector step, {describe(sharding)}",
     )
 
 
 def build(config, num_lanes: int = 1) -> Components:
     """Everything a DDPG run is made of, for `num_lanes` lanes (the loop is laned)."""
-    env = HopperMJX(num_envs=config.num_envs, physics=config.physics)
-    eval_env = HopperMJX(num_envs=config.eval_episodes, physics=config.physics)
+    env = make_env(config, config.num_envs)
+    eval_env = make_env(config, config.eval_episodes)
     agent = build_agent(config)
     buffer = make_uniform_buffer(
         config.memory_size,

@@ -1,5 +1,6 @@
-"""DQN's recipe: Breakout wired into a laned `Runtime` (ALE host envs, frame replay, the
-Nature CNN), its `Policy` (full-game evaluation, videos) and its memory estimate.
+"""DQN's recipe: the config's host env (`envs.registry`: ALE Breakout, or the pixel probe)
+wired into a laned `Runtime` (frame replay, the Nature CNN), its `Policy` (full-game
+evaluation, videos) and its memory estimate.
 
 All lanes' envs live in one host vector env (`lanes * envs` games, each lane's seeded
 apart), stepped once per vector step through `host.py`'s ordered callback.
@@ -18,24 +19,14 @@ from jaxrl_hb.algos.dqn.augment import random_shift
 from jaxrl_hb.algos.dqn.config import env_steps_per_chunk, to_hparams
 from jaxrl_hb.algos.dqn.networks import NatureQNetwork
 from jaxrl_hb.engine.loop import LoopSpec, lane_map, make_loop
-from jaxrl_hb.envs.atari import (
-    ALE_BASE_BYTES,
-    ALE_BYTES_PER_ENV,
-    BREAKOUT_ACTIONS,
-    FRAME_SHAPE,
-    SEEDS_PER_LANE,
-    STACK,
-    BreakoutHost,
-    host_seeds,
-)
+from jaxrl_hb.envs.atari import SEEDS_PER_LANE, host_seeds
 from jaxrl_hb.envs.host_bridge import make_host_step
+from jaxrl_hb.envs.registry import ENVS, HostEnvEntry
 from jaxrl_hb.envs.sides import HostCarry, host_env_side
 from jaxrl_hb.replay.frames import FrameItem, frame_buffer_nbytes, laned_frames, make_frame_buffer
 
 # Evaluation games are seeded half a lane's seed range away from the training games.
 EVAL_SEED_OFFSET = SEEDS_PER_LANE // 2
-# Breakout videos: one frame per agent step (4 emulator frames of 1/60 s), so real time.
-BREAKOUT_FPS = 15.0
 # A weak agent can idle for a whole eval game (27k steps); a video stops at 4,500 (5 min).
 VIDEO_MAX_STEPS = 4_500
 
@@ -79,21 +70,25 @@ def frame_item(games: HostCarry, actions: jax.Array, out) -> FrameItem:
     )
 
 
+def env_entry(config) -> HostEnvEntry:
+    """The registry entry of the config's env (`validate` has checked it is DQN's)."""
+    return ENVS[config.env]
+
+
 def default_host_factory(config):
-    """num_envs -> ALE Breakout host with the run's env settings."""
-    return functools.partial(
-        BreakoutHost, num_threads=0, fire_on_life_loss=config.fire_on_life_loss
-    )
+    """num_envs -> the config's host env (its registry entry) with the run's env settings."""
+    return functools.partial(env_entry(config).make, settings=config)
 
 
 def build_agent(config):
-    """The Nature-CNN DQN agent on 4x84x84 uint8 Breakout stacks (no state is built)."""
-    obs_example = jnp.zeros((STACK,) + FRAME_SHAPE, jnp.uint8)
-    q_network = NatureQNetwork(BREAKOUT_ACTIONS, dueling=config.dueling)
+    """The Nature-CNN DQN agent on its env's uint8 frame stacks (no state is built)."""
+    entry = env_entry(config)
+    obs_example = jnp.zeros(entry.obs_shape, entry.obs_dtype)
+    q_network = NatureQNetwork(entry.num_actions, dueling=config.dueling)
     return make_dqn(
         q_network,
         obs_example,
-        BREAKOUT_ACTIONS,
+        entry.num_actions,
         double=config.double_dqn,
         augment=random_shift if config.augment else None,
         shared_target=config.target_update_every == 1
@@ -102,17 +97,17 @@ def build_agent(config):
 
 
 def build_policy(config, lanes: list, host_factory=None) -> Policy:
-    """Greedy evaluation and videos of DQN lanes, on their own (host) Breakout games."""
+    """Greedy evaluation and videos of DQN lanes, on their own host games."""
     host_factory = host_factory or default_host_factory(config)
     agent = build_agent(config)
     lane_seeds = np.array([lane.seed for lane in lanes])
     choose = make_eval_actions(agent, config)
     evaluate = make_dqn_evaluate(choose, config, lane_seeds, host_factory)
-    record = make_breakout_recorder(choose, config, lane_seeds, host_factory)
+    record = make_host_recorder(choose, config, lane_seeds, host_factory)
     return Policy(agent=agent, evaluate=evaluate, record=record)
 
 
-def make_breakout_loop(config, host, agent, buffer, num_lanes: int):
+def make_host_loop(config, host, agent, buffer, num_lanes: int):
     """The training loop of DQN lanes on host games, with the measured CPU choices."""
     spec = LoopSpec(
         num_lanes=num_lanes,
@@ -130,14 +125,14 @@ def make_breakout_loop(config, host, agent, buffer, num_lanes: int):
 
 
 def build_runtime(config, lanes: list, host_factory=None) -> Runtime:
-    """host_factory(num_envs) -> host env (default: ALE Breakout); tests pass a fake."""
+    """host_factory(num_envs) -> host env (default: the config's registry env)."""
     host_factory = host_factory or default_host_factory(config)
     num_lanes, envs = len(lanes), config.num_envs
     host = host_factory(num_lanes * envs)
     policy = build_policy(config, lanes, host_factory)
     agent = policy.agent
     buffer = make_frame_buffer(config.memory_size, config.batch_size, envs, config.n_step)
-    trainer = make_breakout_loop(config, host, agent, buffer, num_lanes)
+    trainer = make_host_loop(config, host, agent, buffer, num_lanes)
     lane_seeds = np.array([lane.seed for lane in lanes])
     learning_starts = np.array([lane.learning_starts for lane in lanes])
     chunk_steps = env_steps_per_chunk(config)
@@ -170,7 +165,7 @@ def build_runtime(config, lanes: list, host_factory=None) -> Runtime:
         return state.replace(env=games)
 
     description = (
-        f"{envs} ALE envs per lane ({num_lanes * envs} in one host call), 1 update per "
+        f"{envs} {config.env} envs per lane ({num_lanes * envs} in one host call), 1 update per "
         f"{config.train_frequency} agent steps, chunk of {config.periods_per_chunk} periods "
         f"(unroll {chunk_unroll(config)})"
     )
@@ -185,9 +180,9 @@ def replay_nbytes(config) -> int:
 
 
 def env_nbytes(config, num_lanes: int) -> int:
-    """Host memory of every lane's ALE games, training and evaluation (measured per game)."""
+    """Host memory of every lane's games, training and evaluation (the entry's estimate)."""
     games = num_lanes * (config.num_envs + config.eval_episodes)
-    return ALE_BASE_BYTES + ALE_BYTES_PER_ENV * games
+    return env_entry(config).host_nbytes(games)
 
 
 def memory_settings(config) -> dict[str, str]:
@@ -269,16 +264,18 @@ def make_dqn_evaluate(choose, config, lane_seeds, host_factory):
     return evaluate
 
 
-def make_breakout_recorder(choose, config, lane_seeds, host_factory):
+def make_host_recorder(choose, config, lane_seeds, host_factory):
     """record(agent_state [lanes], lane, key) -> EpisodeVideo of the lane's first eval game
-    (the same game as its first `evaluate` episode), at most VIDEO_MAX_STEPS agent steps."""
-    from jaxrl_hb.envs.atari import BreakoutRGBTwin
+    (the same game as its first `evaluate` episode), at most VIDEO_MAX_STEPS agent steps,
+    in RGB from the env entry's video twin (fed the same seeds and actions)."""
     from jaxrl_hb.store.video import EpisodeVideo
+
+    entry = env_entry(config)
 
     def record(agent_state, lane: int, key):
         one_lane = jax.tree.map(lambda x: x[lane : lane + 1], agent_state)
         seeds = host_seeds(lane_seeds[lane : lane + 1], 1) + EVAL_SEED_OFFSET
-        twin = BreakoutRGBTwin(1, fire_on_life_loss=config.fire_on_life_loss)
+        twin = entry.make_video(1, config)
         frames = [twin.reset(seeds)[0]]
         scores, lengths = play_games(
             host_factory(1),
@@ -290,6 +287,6 @@ def make_breakout_recorder(choose, config, lane_seeds, host_factory):
         )
         twin.close()
         steps = int(lengths[0])
-        return EpisodeVideo(np.stack(frames[: steps + 1]), BREAKOUT_FPS, float(scores[0]), steps)
+        return EpisodeVideo(np.stack(frames[: steps + 1]), entry.video_fps, float(scores[0]), steps)
 
     return record

@@ -23,7 +23,7 @@ ALLOWED = {
     "analysis": {"core", "store", "analysis"},
     "launch": {"core", "envs", "replay", "engine", "store", "algos", "analysis", "launch"},
 }
-ENTRY_POINTS = {"__init__", "run", "evaluate", "aggregate"}
+ENTRY_POINTS = {"__init__", "run", "evaluate", "aggregate", "export"}
 
 
 def package_imports(path: pathlib.Path) -> set[str]:

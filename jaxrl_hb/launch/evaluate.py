@@ -1,10 +1,15 @@
-"""CLI: `python -m jaxrl_hb.evaluate RUN_DIR [--step N] [--episodes K] [--no-video]`.
+"""CLI: `python -m jaxrl_hb.evaluate RUN_DIR [--step N] [--episodes K] [--no-video]`,
+and `python -m jaxrl_hb.evaluate RUN_DIR|POLICY --native [--lane L]`.
 
 Greedy episodes of every lane from a run's latest (or chosen) checkpoint, and a video of
 one episode. Only the agent is read from the checkpoint (never the replay), and nothing
 the training wrote is touched: results go to RUN_DIR/evaluations/step_<N>/ as eval.json
 and lane<L>.mp4. With the run's own episode count, the returns at the final checkpoint
 are the ones in the run's eval.json (same keys, same games).
+
+With `--native` the policy of one lane (or an exported policy) plays gymnasium's own env
+instead (`launch/native.py`): results go to RUN_DIR/evaluations/native_step_<N>/ (or
+POLICY/native/) as eval.json and episode0.mp4.
 """
 
 import argparse
@@ -23,11 +28,22 @@ def parse_args(argv):
         prog="python -m jaxrl_hb.evaluate",
         description="Evaluate a run's checkpoint greedily and record a video.",
     )
-    parser.add_argument("run_dir", help="a run directory written by `python -m jaxrl_hb.run`")
+    parser.add_argument(
+        "run_dir",
+        help="a run directory written by `python -m jaxrl_hb.run` (or, with --native, an "
+        "exported policy)",
+    )
     parser.add_argument("--step", type=int, help="checkpoint env step (default: the latest)")
     parser.add_argument("--episodes", type=int, help="episodes per lane (default: the run's)")
     parser.add_argument("--video-lane", type=int, default=0, help="lane to film (default 0)")
     parser.add_argument("--no-video", action="store_true", help="skip the video")
+    parser.add_argument(
+        "--native",
+        action="store_true",
+        help="play in gymnasium's own env (Hopper-v5 on MuJoCo, ALE/Breakout-v5)",
+    )
+    parser.add_argument("--lane", type=int, default=0, help="--native: the lane to play")
+    parser.add_argument("--seed", type=int, default=0, help="--native: first episode's seed")
     return parser.parse_args(argv)
 
 
@@ -143,8 +159,61 @@ def evaluate_run(plan: EvalPlan, say=print) -> dict:
     return result
 
 
+def evaluate_native_cli(args, say=print) -> dict:
+    """--native: the lane's (or exported) policy in gymnasium's env; returns the record."""
+    import numpy as np
+
+    from jaxrl_hb.launch.native import check_native, evaluate_native
+    from jaxrl_hb.launch.policy import load_policy
+    from jaxrl_hb.store import policy_file, rundir
+    from jaxrl_hb.store.video import write_mp4
+
+    if args.episodes is not None and args.episodes < 1:
+        raise ConfigError(f"episodes={args.episodes} must be >= 1")
+    exported = policy_file.is_policy(args.run_dir)
+    policy = (
+        load_policy(args.run_dir)
+        if exported
+        else load_policy(args.run_dir, lane=args.lane, step=args.step)
+    )
+    check_native(policy.spec.env)
+    episodes = args.episodes or policy.config.eval_episodes
+    say(f"playing {episodes} episodes of {policy!r} natively...")
+    played = evaluate_native(policy, episodes, args.seed, film_first=not args.no_video)
+    returns = np.array([e.score for e in played])
+    out_dir = (
+        os.path.join(args.run_dir, "native")
+        if exported
+        else os.path.join(args.run_dir, EVALUATIONS_DIR, f"native_step_{policy.spec.env_steps}")
+    )
+    result = {
+        "env": policy.spec.env,
+        "native": True,
+        "env_steps": policy.spec.env_steps,
+        "seed": args.seed,
+        "episodes": episodes,
+        "returns": [float(x) for x in returns],
+        "lengths": [e.length for e in played],
+        "return_mean": float(returns.mean()),
+        "return_std": float(returns.std()),
+    }
+    os.makedirs(out_dir, exist_ok=True)
+    if played[0].frames is not None:
+        path = os.path.join(out_dir, "episode0.mp4")
+        result["video"] = write_mp4(played[0].frames, path, played[0].fps)
+    rundir.write_json(os.path.join(out_dir, rundir.EVAL_FILE), result)
+    for index, episode in enumerate(played):
+        say(f"episode {index}: return {episode.score:.1f}, {episode.length} steps")
+    say(f"native return {result['return_mean']:.1f} +- {result['return_std']:.1f} -> {out_dir}")
+    return result
+
+
 def main(argv=None) -> int:
     try:
+        args = parse_args(argv)
+        if args.native:
+            evaluate_native_cli(args)
+            return 0
         evaluate_run(prepare(argv))
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)

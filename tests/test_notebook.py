@@ -36,3 +36,4 @@ def test_explore_notebook_runs_on_a_sweep(sweep_and_single, tmp_path, monkeypatc
     assert len(images) == 2 + 2 + 1 + 1
     assert (sweep / "evaluations" / "step_100" / "lane0.mp4").exists()
     assert (sweep / "evaluations" / "step_100" / "frames.png").exists()
+    assert "Policy(ddpg on probe, preset default, 100 env steps) (2,) -> (1,)" in text

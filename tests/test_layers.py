@@ -7,8 +7,6 @@ import pathlib
 import subprocess
 import sys
 
-import pytest
-
 PACKAGE = pathlib.Path(__file__).resolve().parent.parent / "jaxrl_hb"
 # What each layer may import (itself included), lowest first. `store` sits below `algos`
 # because an algorithm's recorder hands its frames to `store.video`; `analysis` reads run

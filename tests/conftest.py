@@ -9,6 +9,7 @@ itself).
 """
 
 import os
+import subprocess
 import tempfile
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
@@ -86,3 +87,28 @@ def sweep_and_single(tmp_path_factory):
     single = ["--gamma", "0.9", "--memory-size", "500", "--seed", "1"]
     assert main([*TINY, *single, "--out", str(root / "single")]) == 0
     return root / "sweep", root / "single"
+
+
+@pytest.fixture
+def small_fs(tmp_path):
+    """mount(size) -> a fresh tmpfs of `size` under tmp_path (skipped where mounting is
+    not allowed: it needs root, which CI has)."""
+    mounted = []
+
+    def mount(size: str, options: str = ""):
+        point = tmp_path / f"fs{len(mounted)}"
+        point.mkdir()
+        # huge=never: where the kernel's tmpfs default is huge pages, every small file
+        # would take 2 MiB and a checkpoint's dozens of files fill the disk by themselves.
+        opts = f"size={size},huge=never" + (f",{options}" if options else "")
+        proc = subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", opts, "tmpfs", str(point)], capture_output=True
+        )
+        if proc.returncode != 0:
+            pytest.skip(f"cannot mount a tmpfs here: {proc.stderr.decode().strip()[:200]}")
+        mounted.append(point)
+        return point
+
+    yield mount
+    for point in mounted:
+        subprocess.run(["umount", "-l", str(point)], capture_output=True)

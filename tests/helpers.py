@@ -218,3 +218,21 @@ def count_chunk_traces(monkeypatch) -> dict:
 
     monkeypatch.setattr(recipe, "make_jax_env_loop", counting_make)
     return counts
+
+
+def fill_disk(directory) -> None:
+    """Write zeros under `directory` until its filesystem is full (ENOSPC)."""
+    import errno
+    import os
+    import shutil
+
+    free = shutil.disk_usage(directory).free
+    assert free > 4 << 20, f"the run itself left only {free} bytes free: the test cannot fill"
+    block = b"\0" * 65536
+    with open(os.path.join(directory, "ballast"), "wb") as f:
+        try:
+            while True:
+                f.write(block)
+                f.flush()
+        except OSError as err:
+            assert err.errno == errno.ENOSPC

@@ -16,6 +16,8 @@ import pytest
 
 from helpers import TINY_RUN, read_records
 
+TESTS = os.path.dirname(os.path.abspath(__file__))  # the child imports helpers.fill_disk
+
 pytestmark = pytest.mark.slow
 
 # Runs `python -m jaxrl_hb.run ARGS` as __main__ (its own exit path included) after
@@ -23,8 +25,9 @@ pytestmark = pytest.mark.slow
 # is on disk, as another program writing to the same disk would. Prints "logged STEP"
 # on stdout for every chunk whose records the run writes.
 FILL_AFTER_STEP_60 = """
-import errno, os, runpy, shutil, sys
+import os, runpy, sys
 from jaxrl_hb.launch import train
+from helpers import fill_disk
 
 real_write = train.write_records
 
@@ -33,16 +36,7 @@ def write_then_fill(session, records, step):
     real_write(session, records, step)
     if step == 60:
         session.manager.wait_until_finished()
-        disk = os.path.dirname(session.plan.out)
-        assert shutil.disk_usage(disk).free > 4 << 20, "the run left no room to fill"
-        block = b"\\0" * 65536
-        with open(os.path.join(disk, "ballast"), "wb") as f:
-            try:
-                while True:
-                    f.write(block)
-                    f.flush()
-            except OSError as err:
-                assert err.errno == errno.ENOSPC
+        fill_disk(os.path.dirname(session.plan.out))
 
 train.write_records = write_then_fill
 sys.argv = ["jaxrl_hb.run", *sys.argv[1:]]
@@ -55,33 +49,16 @@ runpy.run_module("jaxrl_hb.run", run_name="__main__")
 BIG_REPLAY = ["--memory-size", "100000"]
 
 
-@pytest.fixture
-def tmpfs(tmp_path):
-    """A fresh 32 MiB tmpfs under tmp_path (skipped where mounting needs a root we lack)."""
-    point = tmp_path / "disk"
-    point.mkdir()
-    # huge=never: with huge pages every small file takes 2 MiB of the 32.
-    proc = subprocess.run(
-        ["mount", "-t", "tmpfs", "-o", "size=32m,huge=never", "tmpfs", str(point)],
-        capture_output=True,
-        text=True,
-    )
-    if proc.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here: {proc.stderr.strip()[:200]}")
-    yield point
-    subprocess.run(["umount", "-l", str(point)], capture_output=True)
-
-
 def test_a_disk_filling_between_checkpoints_prints_one_line_and_stops_at_the_failed_save(
-    tmpfs,
+    small_fs,
 ):
-    out = tmpfs / "run"
+    out = small_fs("32m") / "run"
     proc = subprocess.run(
         [sys.executable, "-c", FILL_AFTER_STEP_60, *TINY_RUN, *BIG_REPLAY, "--out", str(out)],
         capture_output=True,
         text=True,
         timeout=600,
-        env={**os.environ, "JAX_PLATFORMS": "cpu"},
+        env={**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONPATH": TESTS},
     )
     assert proc.returncode == 4, proc.stderr[-3000:]
     lines = proc.stderr.splitlines()

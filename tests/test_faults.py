@@ -7,7 +7,6 @@ import errno
 import json
 import os
 import shutil
-import subprocess
 
 import pytest
 
@@ -16,7 +15,7 @@ from jaxrl_hb.launch.train import EXIT_WRITE_FAILED, main
 from jaxrl_hb.store import lock as runlock
 from jaxrl_hb.store import rundir
 
-from helpers import TINY, TINY_RUN, read_records
+from helpers import TINY, TINY_RUN, fill_disk, read_records
 
 # Trains tiny runs in-process through the CLI's main.
 pytestmark = pytest.mark.slow
@@ -45,31 +44,6 @@ def uninterrupted(ddpg_run):
     out, _, proc = ddpg_run
     assert proc.returncode == 0, proc.stderr[-2000:]
     return out
-
-
-@pytest.fixture
-def small_fs(tmp_path):
-    """mount(size) -> a fresh tmpfs of `size` under tmp_path (skipped where mounting is
-    not allowed: it needs root, which CI has)."""
-    mounted = []
-
-    def mount(size: str, options: str = ""):
-        point = tmp_path / f"fs{len(mounted)}"
-        point.mkdir()
-        # huge=never: where the kernel's tmpfs default is huge pages, every small file
-        # would take 2 MiB and a checkpoint's dozens of files fill the disk by themselves.
-        opts = f"size={size},huge=never" + (f",{options}" if options else "")
-        proc = subprocess.run(
-            ["mount", "-t", "tmpfs", "-o", opts, "tmpfs", str(point)], capture_output=True
-        )
-        if proc.returncode != 0:
-            pytest.skip(f"cannot mount a tmpfs here: {proc.stderr.decode().strip()[:200]}")
-        mounted.append(point)
-        return point
-
-    yield mount
-    for point in mounted:
-        subprocess.run(["umount", "-l", str(point)], capture_output=True)
 
 
 def _assert_stopped_cleanly(out, kept_step: int, line: str):
@@ -107,20 +81,6 @@ def test_an_injected_enospc_stops_cleanly_and_resume_finishes_bit_identically(
     assert _returns(out) == _returns(uninterrupted)
 
 
-def _fill(directory):
-    """Write zeros under `directory` until its filesystem is full."""
-    free = shutil.disk_usage(directory).free
-    assert free > 4 << 20, f"the run itself left only {free} bytes free: the test cannot fill"
-    block = b"\0" * 65536
-    with open(os.path.join(directory, "ballast"), "wb") as f:
-        try:
-            while True:
-                f.write(block)
-                f.flush()
-        except OSError as err:
-            assert err.errno == errno.ENOSPC
-
-
 def test_a_disk_that_fills_mid_run_stops_it_cleanly_and_resume_finishes_it(
     uninterrupted, small_fs, monkeypatch, capsys
 ):
@@ -134,7 +94,7 @@ def test_a_disk_that_fills_mid_run_stops_it_cleanly_and_resume_finishes_it(
         real_write(session, records, step)
         if step == 60:  # after the checkpoint at 40 is on disk: something else fills it
             session.manager.wait_until_finished()
-            _fill(disk)
+            fill_disk(disk)
 
     monkeypatch.setattr(run, "write_records", write_then_fill)
     assert main([*TINY_RUN, "--out", str(out)]) == EXIT_WRITE_FAILED

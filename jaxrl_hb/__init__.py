@@ -7,7 +7,7 @@ The public names load lazily, so `jaxrl_hb.analysis` (numpy and matplotlib only)
 imported where jax is not installed.
 """
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 import os as _os
 

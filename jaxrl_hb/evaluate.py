@@ -6,7 +6,13 @@ import sys
 
 from jaxrl_hb.launch.evaluate import main
 
-__all__ = ["main"]
+__all__ = ["cli", "main"]
+
+
+def cli() -> None:
+    """The console script (`jaxrl-hb-eval`)."""
+    sys.exit(main())
+
 
 if __name__ == "__main__":
-    sys.exit(main())
+    cli()

@@ -6,7 +6,13 @@ import sys
 
 from jaxrl_hb.launch.export import main
 
-__all__ = ["main"]
+__all__ = ["cli", "main"]
+
+
+def cli() -> None:
+    """The console script (`jaxrl-hb-export`)."""
+    sys.exit(main())
+
 
 if __name__ == "__main__":
-    sys.exit(main())
+    cli()

@@ -8,9 +8,11 @@ import sys
 
 from jaxrl_hb.launch.train import EXIT_WRITE_FAILED, main
 
-__all__ = ["main"]
+__all__ = ["cli", "main"]
 
-if __name__ == "__main__":
+
+def cli() -> None:
+    """`python -m jaxrl_hb.run` and the console script `jaxrl-hb-train`."""
     exit_code = main()
     if exit_code == EXIT_WRITE_FAILED:
         # orbax leaves the asyncio tasks of a failed save behind; collected at interpreter
@@ -20,3 +22,7 @@ if __name__ == "__main__":
         sys.stdout.flush()
         os._exit(exit_code)
     sys.exit(exit_code)
+
+
+if __name__ == "__main__":
+    cli()

@@ -211,7 +211,8 @@ def test_lanes_group_by_swept_value(sweep_dir):
 
 def test_runs_without_a_sweep_are_one_group():
     config = RunConfig(algo="dqn", seed=4, seeds=2)
-    records = [{"env_step": 10, "lane": i, "seed": 4 + i, "loss": 1.0} for i in range(2)]
+    # As the launcher writes them: metrics, then lane, its seed and swept values, wall_time.
+    records = [{"env_step": 10, "loss": 1.0, "lane": i, "seed": 4 + i} for i in range(2)]
     assert [(g.values, g.seeds) for g in group_lanes(lanes_of(records))] == [({}, (4, 5))]
     single = [{"env_step": 10, "loss": 1.0}, {"env_step": 20, "loss": 2.0}]
     (group,) = group_lanes(lanes_of(single), sweep_names=[], default_seed=config.seed)

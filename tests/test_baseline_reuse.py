@@ -84,10 +84,9 @@ def _write_run(path, argv, lanes):
     rows, entries = [], []
     for lane, (tag, evals, games) in enumerate(lanes):
         for i, value in enumerate(evals):
-            rows.append(
-                {"env_step": 100 * (i + 1), "lane": lane, **tag, "loss": 0.5, "q_mean": 2.0}
-            )
-            rows[-1]["eval_return"] = value
+            # As the launcher writes them: metrics, then lane and its values.
+            metrics = {"loss": 0.5, "q_mean": 2.0, "eval_return": value}
+            rows.append({"env_step": 100 * (i + 1), **metrics, "lane": lane, **tag})
         entries.append({**tag, "return_mean": sum(games) / len(games), "returns": games})
     with open(path / rundir.METRICS_FILE, "w") as f:
         f.writelines(json.dumps(row) + "\n" for row in rows)

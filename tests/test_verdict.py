@@ -70,7 +70,7 @@ def test_judge(expected, seen, verdict):
 
 def _rows(lane, seed, gamma, evals):
     return [
-        {"env_step": 100 * (i + 1), "lane": lane, "seed": seed, "gamma": gamma, "eval_return": r}
+        {"env_step": 100 * (i + 1), "eval_return": r, "lane": lane, "seed": seed, "gamma": gamma}
         for i, r in enumerate(evals)
     ]
 

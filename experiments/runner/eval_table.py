@@ -81,7 +81,7 @@ def eval_table(run_dir: str, every: int | None = None, with_seeds: bool = False)
     eval_data, _ = read_eval(run_dir, records)
     final_name = "final (`eval.json`)" if eval_data else "final (last periodic)"
     config = run["config"]
-    unit = STEP_UNITS.get(config.env, "env steps") if config else "env steps"
+    unit = STEP_UNITS.get(config["env"], "env steps") if config else "env steps"
     lines = [
         f"| {unit} | " + " | ".join(map(step_label, steps)) + f" | {final_name} |",
         "|---" * (len(steps) + 2) + "|",

@@ -239,7 +239,7 @@ def late_start(run: dict) -> float:
     """The env step after which a run's evaluations count as late: LATE_FRACTION of its
     config's total_steps (of its last logged step without a config.json)."""
     config = run["config"]
-    total = config.total_steps if config else max(r["env_step"] for r in run["records"])
+    total = config["total_steps"] if config else max(r["env_step"] for r in run["records"])
     return LATE_FRACTION * total
 
 

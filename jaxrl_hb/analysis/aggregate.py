@@ -333,9 +333,9 @@ def plot_returns(
 
 
 def read_run(run_dir: str) -> dict:
-    """A run directory's records and lane groups: {"config" (None without config.json),
-    "records", "by_lane", "groups"}. Raises ConfigError (one line) when it holds no
-    metrics."""
+    """A run directory's records and lane groups: {"config" (its config.json record, a
+    dict; None without one), "records", "by_lane", "groups"}. Raises ConfigError (one
+    line) when it holds no metrics."""
     metrics_path = stored_path(os.path.join(run_dir, rundir.METRICS_FILE))
     if not os.path.isdir(run_dir):
         raise ConfigError(f"run dir {run_dir!r} is not a directory")

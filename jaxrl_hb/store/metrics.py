@@ -93,14 +93,16 @@ def lanes_of(records: list[dict]) -> dict[int, list[dict]]:
 
 
 def lane_values_of(record: dict) -> dict:
-    """A sweep lane's seed and swept values, as its record carries them: the fields written
-    after `lane` (the launcher adds lane, seed, the swept fields in sweep order, then
-    wall_time). {} for a single run's record, which carries none."""
+    """A sweep lane's seed and swept values, as its record carries them: the fields from
+    `lane` to `wall_time` (the launcher writes a sweep record's metrics, then `lane`, the
+    seed and the swept fields in sweep order, then `wall_time`; fields derived on reading
+    come after it). {} for a single run's record, which carries none."""
     keys = list(record)
     if "lane" not in keys:
         return {}
     after = keys[keys.index("lane") + 1 :]
-    return {k: record[k] for k in after if k != "wall_time"}
+    end = after.index("wall_time") if "wall_time" in after else len(after)
+    return {k: record[k] for k in after[:end]}
 
 
 def lane_label(record: dict) -> str:

@@ -86,6 +86,8 @@ with open(os.path.join(run, "metrics.jsonl"), "w") as f:
                                 "seed": seed, "gamma": gamma, "wall_time": 1.0}) + "\n")
 from jaxrl_hb.analysis.aggregate import aggregate_run
 result = aggregate_run(run)
+import jaxrl_hb.aggregate  # the `python -m jaxrl_hb.aggregate RUN_DIR` entry point
+assert jaxrl_hb.aggregate.main([run]) == 0
 print(json.dumps(result["rows"]))
 assert not any(m.split(".")[0] in ("jax", "mujoco") for m in sys.modules)
 """

@@ -25,6 +25,8 @@ import pytest  # noqa: E402  (after the environment above is set)
 
 # Fixtures that train through the CLI: their users are `slow` like the CLI tests.
 CLI_RUN_FIXTURES = {"sweep_and_single", "ddpg_run", "dqn_run", "hopper_run"}
+# Session fixtures whose users share one xdist worker (pytest_collection_modifyitems).
+GROUPED = {"sweep_and_single", "dqn_run"}
 
 
 def pytest_collection_modifyitems(items):
@@ -33,9 +35,10 @@ def pytest_collection_modifyitems(items):
     The suite runs on two workers (`-n 2 --dist loadgroup` in pyproject.toml): XLA
     compiles on one thread, so a second process keeps the other core busy. A module
     fixture (a host-loop training, a real-env run) is built once for its file, so its
-    users are grouped under the fixture's name. The session fixtures below are probe-env
-    runs that take seconds: they are not grouped, so their many users spread over both
-    workers, each worker building the run once if it needs it.
+    users are grouped under the fixture's name. So are the users of the session fixtures
+    in GROUPED (20-40 s to build, measured, and used by a few tests): built once, not once
+    per worker. `ddpg_run`'s many users spread over both workers instead, each worker
+    building it once if it needs it.
     """
     for item in items:
         if CLI_RUN_FIXTURES & set(getattr(item, "fixturenames", ())):
@@ -45,7 +48,7 @@ def pytest_collection_modifyitems(items):
             continue
         for name, defs in definitions.name2fixturedefs.items():
             ours = defs[-1].baseid.startswith("tests")  # not pytest's own tmp_path_factory
-            if ours and defs[-1].scope == "module":
+            if ours and (defs[-1].scope == "module" or name in GROUPED):
                 item.add_marker(pytest.mark.xdist_group(name))
                 break
 

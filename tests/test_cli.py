@@ -12,7 +12,7 @@ from jaxrl_hb.launch.cli import build_parser
 from jaxrl_hb.launch.train import main
 from jaxrl_hb.store.video import read_mp4
 
-from helpers import TINY, TINY_HOPPER, run_cli, tensorboard_scalars
+from helpers import TINY, TINY_HOPPER, tensorboard_scalars
 
 # Runs the CLI end to end (subprocesses or whole runs): `-m "not slow"` skips it.
 pytestmark = pytest.mark.slow
@@ -63,23 +63,30 @@ def test_cli_trains_and_fills_the_run_directory(ddpg_run, capsys):
 
 def test_a_tiny_hopper_run_and_the_replay_of_its_final_eval(tmp_path, capsys):
     """The real env end to end: MJX Hopper trains, films through MuJoCo, and
-    `jaxrl_hb.evaluate` repeats its final eval (same keys, same episodes)."""
+    `jaxrl_hb.evaluate` repeats its final eval (same keys, same episodes). In-process and
+    learning from the first chunk, so the one training program compiles once (the CLI's
+    own process and its warm-up chunk are covered on the probe env)."""
     out = tmp_path / "run"
-    proc = run_cli(*TINY_HOPPER, "--video-every", "3", "--out", str(out), timeout=900)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    assert "2 hopper envs per lane" in proc.stderr
+    # Two chunks of 20 vector steps of 2 envs, learning from env step 40 (the first
+    # chunk's end): no warm-up program; one video, at the end.
+    hopper = [*TINY_HOPPER, "--periods-per-chunk", "20", "--total-steps", "80"]
+    assert main([*hopper, "--video-every", "2", "--out", str(out)]) == 0
+    assert "2 hopper envs per lane" in capsys.readouterr().err
     records = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
-    assert [r["env_step"] for r in records] == [20, 40, 60, 80, 100]
-    assert records[-1]["critic_loss"] is not None and records[-1]["updates"] == 10 * 2
+    assert [r["env_step"] for r in records] == [40, 80]
+    # Updates from the period that reaches env step 40: the first chunk's last period's 2,
+    # then every period's 2.
+    assert [r["updates"] for r in records] == [2, 20 * 2]
+    assert all(r["critic_loss"] is not None for r in records)
     final = json.loads((out / "eval.json").read_text())
     assert final["episodes"] == 2 and all(1 <= n <= 1000 for n in final["lengths"])
-    assert sorted(os.listdir(out / "videos")) == ["step_100.mp4", "step_60.mp4"]
-    frames = read_mp4(str(out / "videos" / "step_100.mp4"))
+    assert sorted(os.listdir(out / "videos")) == ["step_80.mp4"]
+    frames = read_mp4(str(out / "videos" / "step_80.mp4"))
     assert frames.shape[1:] == (240, 320, 3) and len(frames) >= 1
 
     assert evaluate.main([str(out)]) == 0
-    result = json.loads((out / "evaluations" / "step_100" / "eval.json").read_text())
-    assert result["checkpoint_step"] == 100
+    result = json.loads((out / "evaluations" / "step_80" / "eval.json").read_text())
+    assert result["checkpoint_step"] == 80
     assert result["lanes"][0]["returns"] == final["returns"]
     assert result["lanes"][0]["lengths"] == final["lengths"]
     video = result["video"]

@@ -77,14 +77,20 @@ def test_termination_and_healthy_ranges_follow_v5():
     assert not bool(is_healthy(qpos, qvel + np.array([101.0, 0, 0, 0, 0, 0])))
 
 
-def test_auto_reset_gives_fresh_random_starts_and_keeps_final_obs():
+@pytest.fixture(scope="module")
+def four_envs():
+    """Four euler-4iter envs and their jitted step, compiled once for the tests below."""
     env = HopperMJX(num_envs=4, physics="euler-4iter")
+    return env, jax.jit(env.step)
+
+
+def test_auto_reset_gives_fresh_random_starts_and_keeps_final_obs(four_envs):
+    env, step = four_envs
     state = env.reset(jax.random.key(3))
     starts = np.asarray(state.obs)
     assert len({tuple(row) for row in starts.round(7)}) == 4  # every env has its own noise
     assert np.abs(starts - np.asarray(observation(env.init_qpos, jnp.zeros(6)))).max() <= 5e-3
 
-    step = jax.jit(env.step)
     action = jnp.ones((4, 3))  # full torque: falls within a few dozen steps
     seen_resets = []
     for _ in range(80):
@@ -106,12 +112,14 @@ def test_auto_reset_gives_fresh_random_starts_and_keeps_final_obs():
     assert len({tuple(np.round(r, 7)) for r in seen_resets}) == len(seen_resets)
 
 
-def test_truncation_at_1000_steps_is_not_termination():
-    env = HopperMJX(num_envs=1, physics="euler-4iter")
+def test_truncation_at_1000_steps_is_not_termination(four_envs):
+    env, step = four_envs
     state = env.reset(jax.random.key(0))
-    state = state.replace(episode_length=jnp.array([999], jnp.int32))
-    state = jax.jit(env.step)(state, jnp.zeros((1, 3)))
-    assert bool(state.truncated[0]) and not bool(state.terminated[0])
+    # Env 0 is at its 1000th step; the others are not, and none falls in one still step.
+    state = state.replace(episode_length=jnp.array([999, 5, 5, 5], jnp.int32))
+    state = step(state, jnp.zeros((4, 3)))
+    np.testing.assert_array_equal(state.truncated, [True, False, False, False])
+    assert not np.asarray(state.terminated).any()
     assert int(state.finished_length[0]) == 1000
 
 

@@ -108,3 +108,14 @@ def test_analysis_summarises_a_run_with_jax_blocked(tmp_path):
         (0.9, 2, 200.5),
     ]
     assert (tmp_path / "run" / "plots" / "aggregate_return.png").stat().st_size > 0
+
+
+def test_the_experiment_runner_uses_only_the_librarys_outer_layers():
+    """experiments/ drives runs through the launcher and reads them through store and
+    analysis: never an algorithm, env, replay or the loop directly."""
+    wrong = []
+    for path in sorted((PACKAGE.parent / "experiments").rglob("*.py")):
+        for name in package_imports(path):
+            if name.split(".")[1] not in {"launch", "store", "analysis", "core"}:
+                wrong.append(f"{path.relative_to(PACKAGE.parent)} imports {name}")
+    assert wrong == []

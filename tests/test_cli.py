@@ -61,11 +61,11 @@ def test_cli_trains_and_fills_the_run_directory(ddpg_run, capsys):
     assert (out / "eval.json").exists() and (out / "metrics.jsonl").read_text() == before
 
 
-def test_a_tiny_hopper_run_and_the_replay_of_its_final_eval(tmp_path, capsys):
-    """The real env end to end: MJX Hopper trains, films through MuJoCo, and
-    `jaxrl_hb.evaluate` repeats its final eval (same keys, same episodes). In-process and
-    learning from the first chunk, so the one training program compiles once (the CLI's
-    own process and its warm-up chunk are covered on the probe env)."""
+def test_a_tiny_hopper_run_trains_evaluates_and_films(tmp_path, capsys):
+    """The real env end to end: MJX Hopper trains, evaluates and films through MuJoCo.
+    In-process and learning from the first chunk, so the one training program compiles
+    once (the CLI's own process, its warm-up chunk and `evaluate`'s replay of the final
+    eval are covered on the probe env)."""
     out = tmp_path / "run"
     # Two chunks of 20 vector steps of 2 envs, learning from env step 40 (the first
     # chunk's end): no warm-up program; one video, at the end.
@@ -83,17 +83,6 @@ def test_a_tiny_hopper_run_and_the_replay_of_its_final_eval(tmp_path, capsys):
     assert sorted(os.listdir(out / "videos")) == ["step_80.mp4"]
     frames = read_mp4(str(out / "videos" / "step_80.mp4"))
     assert frames.shape[1:] == (240, 320, 3) and len(frames) >= 1
-
-    assert evaluate.main([str(out)]) == 0
-    result = json.loads((out / "evaluations" / "step_80" / "eval.json").read_text())
-    assert result["checkpoint_step"] == 80
-    assert result["lanes"][0]["returns"] == final["returns"]
-    assert result["lanes"][0]["lengths"] == final["lengths"]
-    video = result["video"]
-    frames = read_mp4(video["path"])
-    assert len(frames) == video["frames"] == -(-video["length"] // 4)  # every 4th step
-    assert 1 <= video["length"] <= 1000 and frames.shape[1:] == (240, 320, 3)
-    assert "greedy return" in capsys.readouterr().out
 
 
 BAD_INPUTS = [

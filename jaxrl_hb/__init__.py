@@ -1,6 +1,7 @@
 """jaxrl_hb: DQN on Breakout and DDPG on Hopper, as pure-functional JAX programs.
 
-    policy = jaxrl_hb.load_policy("runs/ddpg-hopper-default-seed0")   # or an export
+    run = jaxrl_hb.train(algo="ddpg", env="hopper", total_steps=150_000)
+    policy = jaxrl_hb.load_policy(run.run_dir)   # or an exported policy; run.policy too
     action = policy(obs)
 
 The public names load lazily, so `jaxrl_hb.analysis` (numpy and matplotlib only) can be
@@ -18,6 +19,8 @@ _os.environ.setdefault("MUJOCO_GL", "egl")
 
 # Public name -> the module that defines it.
 _PUBLIC = {
+    "train": "jaxrl_hb.launch.api",
+    "Run": "jaxrl_hb.launch.api",
     "load_policy": "jaxrl_hb.launch.policy",
     "Policy": "jaxrl_hb.launch.policy",
     "PolicySpec": "jaxrl_hb.launch.policy",

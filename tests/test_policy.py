@@ -163,3 +163,30 @@ def test_a_truncated_or_altered_policy_file_gets_one_line(ddpg_run, tmp_path):
     assert "is not a readable policy file" in _error(jaxrl_hb.load_policy, tmp_path / "junk")
     (tmp_path / "junk" / "manifest.json").write_text("{not json")
     assert "manifest.json is corrupt" in _error(jaxrl_hb.load_policy, tmp_path / "junk")
+
+
+def test_the_python_api_trains_a_sweep_and_returns_its_policies(tmp_path):
+    """`jaxrl_hb.train` is the CLI's run: a list sweeps, the Run holds eval.json and the
+    lanes' policies; bad settings raise one line before anything runs."""
+    from helpers import TINY_FLAGS
+
+    flags = dict(zip(TINY_FLAGS[0::2], TINY_FLAGS[1::2]))  # "--num-envs" -> "2"
+    settings = {k[2:].replace("-", "_"): v for k, v in flags.items()}
+    settings = {
+        k: tuple(int(w) for w in v.split(",")) if k.endswith("hidden") else int(v)
+        for k, v in settings.items()
+    }
+    out = tmp_path / "api"
+    run = jaxrl_hb.train(
+        algo="ddpg", env="probe", gamma=[0.99, 0.9], seed=1, out=str(out), **settings
+    )
+    assert run.run_dir == str(out) and run.config.sweep == (("gamma", (0.99, 0.9)),)
+    final = json.loads((out / "eval.json").read_text())
+    assert run.eval == final and len(final["lanes"]) == 2
+    assert [lane["gamma"] for lane in final["lanes"]] == [0.99, 0.9]
+    obs = _probe_obs(3, seed=4)
+    np.testing.assert_array_equal(run.policy(obs), jaxrl_hb.load_policy(out, lane=0)(obs))
+    assert not np.array_equal(run.policy_of(1)(obs), run.policy(obs))
+    assert "gamma=1.5 is invalid" in _error(jaxrl_hb.train, env="probe", gamma=1.5)
+    assert "does not know" in _error(jaxrl_hb.train, env="probe", no_such_setting=1)
+    assert not (tmp_path / "never").exists()

@@ -54,12 +54,7 @@ def prepare(argv=None) -> Plan:
     if config.distributed:
         start_distributed(config)  # before any JAX use: the memory check counts devices
     if resume_dir is None:
-        lanes = validate_sweep(validate(config))
-        memory = check_memory(config, len(lanes))
-        out = config.out or rundir.default_out(config)
-        rundir.check_out(out, config.force)
-        check_run_dir(out, "out", memory)
-        return Plan(config, out, resume=False, lanes=tuple(lanes), memory=memory)
+        return plan_new_run(config)
     config = validate(dataclasses.replace(config, **overrides, out=resume_dir))
     lanes = validate_sweep(config)
     memory = check_memory(config, len(lanes))
@@ -67,6 +62,18 @@ def prepare(argv=None) -> Plan:
         raise ConfigError(f"resume={resume_dir!r} has no finished checkpoint to resume from")
     check_run_dir(resume_dir, "resume", memory)
     return Plan(config, resume_dir, resume=True, lanes=tuple(lanes), memory=memory)
+
+
+def plan_new_run(config: RunConfig) -> Plan:
+    """Check a new run's config, memory and directory; nothing is compiled or written."""
+    from jaxrl_hb.store import rundir
+
+    lanes = validate_sweep(validate(config))
+    memory = check_memory(config, len(lanes))
+    out = config.out or rundir.default_out(config)
+    rundir.check_out(out, config.force)
+    check_run_dir(out, "out", memory)
+    return Plan(config, out, resume=False, lanes=tuple(lanes), memory=memory)
 
 
 def check_run_dir(path: str, flag: str, memory: dict) -> None:

@@ -35,15 +35,17 @@ class Run:
         return load_policy(self.run_dir, lane=lane)
 
 
-def train(algo: str = "ddpg", env: str | None = None, preset: str = "default", **settings):
-    """Train `algo` on `env` (default: the algorithm's first env) from `preset`, with
-    `settings` (config field names: total_steps=, seed=, out=, ...) on top. A list or
-    tuple for a sweepable setting sweeps it as lanes of one program, as a comma list
-    does on the CLI. Returns the finished `Run`; raises ConfigError on bad input and
-    RuntimeError when the run stops before its end (a failed write, a non-finite loss)."""
+def train(algo: str | None = None, env: str | None = None, preset: str = "default", **settings):
+    """Train `algo` (default: the registry's first) on `env` (default: the algorithm's
+    first env) from `preset`, with `settings` (config field names: total_steps=, seed=,
+    out=, ...) on top. A list or tuple for a sweepable setting sweeps it as lanes of one
+    program, as a comma list does on the CLI. Returns the finished `Run`; raises
+    ConfigError on bad input and RuntimeError when the run stops before its end (a
+    failed write, a non-finite loss)."""
     from jaxrl_hb.launch import train as launcher
-    from jaxrl_hb.launch.config import SWEEPABLE_OF, from_preset
+    from jaxrl_hb.launch.config import DEFAULT_ALGO, SWEEPABLE_OF, from_preset
 
+    algo = DEFAULT_ALGO if algo is None else algo
     algo_settings = {"algo": algo, **({"env": env} if env is not None else {})}
     swept = SWEEPABLE_OF.get(algo, ())
     sweep = tuple(

@@ -118,13 +118,15 @@ def make_spec(lane_config, env_steps: int) -> PolicySpec:
 
 def initial_agent(lane_config):
     """(agent, one lane's initial agent state): the template every loaded leaf fills."""
-    import jax
 
     from jaxrl_hb.algos import ALGOS
-    from jaxrl_hb.launch.config import to_hparams
+    from jaxrl_hb.launch.config import lane_keys, to_hparams
 
     agent = ALGOS[lane_config.algo].build_agent(lane_config)
-    return agent, agent.init(jax.random.key(0), to_hparams(lane_config))
+    # The lane's own training key, as the run's template was built: the values are
+    # replaced by the stored leaves, or are leaves the greedy action never reads.
+    train_keys, _ = lane_keys([lane_config])
+    return agent, agent.init(train_keys[0], to_hparams(lane_config))
 
 
 def greedy_leaf_paths(agent, agent_state, spec: PolicySpec) -> list[str]:

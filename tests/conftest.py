@@ -21,7 +21,19 @@ os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
 
 
+import compile_time  # noqa: E402
 import pytest  # noqa: E402  (after the environment above is set)
+
+if os.environ.get(compile_time.REPORT_ENV):
+    compile_time.install()
+
+    @pytest.hookimpl(hookwrapper=True)
+    def pytest_runtest_protocol(item, nextitem):
+        """Record each test's wall and compile time (compile_time.py)."""
+        start = compile_time.start_test()
+        yield
+        compile_time.finish_test(item.nodeid, start)
+
 
 # Fixtures that train through the CLI: their users are `slow` like the CLI tests.
 CLI_RUN_FIXTURES = {"sweep_and_single", "ddpg_run", "dqn_run", "hopper_run"}

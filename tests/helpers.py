@@ -241,3 +241,31 @@ def fill_disk(directory) -> None:
         assert err.errno == errno.ENOSPC, err
     finally:
         os.close(fd)
+
+
+def write_record_run(path, argv, lanes):
+    """A finished run's record written by hand: config from `argv`, and per lane (its
+    seed and swept values, its periodic evals, its final games) the metrics rows and the
+    eval.json entry. -> path."""
+    import json
+    import os
+
+    from jaxrl_hb.launch import cli
+    from jaxrl_hb.launch.config import save_run_config
+    from jaxrl_hb.store import rundir
+
+    config, _, _ = cli.parse_args(argv + ["--out", str(path)])
+    os.makedirs(path)
+    save_run_config(str(path), config)
+    rows, entries = [], []
+    for lane, (tag, evals, games) in enumerate(lanes):
+        for i, value in enumerate(evals):
+            # As the launcher writes them: metrics, then lane and its values.
+            metrics = {"loss": 0.5, "q_mean": 2.0, "eval_return": value}
+            rows.append({"env_step": 100 * (i + 1), **metrics, "lane": lane, **tag})
+        entries.append({**tag, "return_mean": sum(games) / len(games), "returns": games})
+    with open(path / rundir.METRICS_FILE, "w") as f:
+        f.writelines(json.dumps(row) + "\n" for row in rows)
+    with open(path / rundir.EVAL_FILE, "w") as f:
+        json.dump({"env_steps": 100 * len(lanes[0][1]), "episodes": 4, "lanes": entries}, f)
+    return path

@@ -21,9 +21,11 @@ from experiments.runner.experiment import (
 )
 from jaxrl_hb.analysis.aggregate import SUMMARY_FILE
 from jaxrl_hb.launch import cli
-from jaxrl_hb.launch.config import ConfigError, load_run_config, save_run_config
+from jaxrl_hb.launch.config import ConfigError, load_run_config
 from jaxrl_hb.store import rundir
 from jaxrl_hb.store.metrics import read_metrics
+
+from helpers import write_record_run
 
 EXPERIMENTS = os.path.join(os.path.dirname(__file__), "..", "experiments")
 GAMMA = os.path.join(EXPERIMENTS, "dqn_gamma")
@@ -75,30 +77,10 @@ def test_config_differences_names_each_differing_field_outside_the_ignored_ones(
     assert config_differences(other, base, ignore=("out", "seeds", "gamma")) == []
 
 
-def _write_run(path, argv, lanes):
-    """A run directory: config from `argv`, and per lane (its seed and swept values, its
-    periodic evals, its final games) the metrics rows and the eval.json entry."""
-    config, _, _ = cli.parse_args(argv + ["--out", str(path)])
-    os.makedirs(path)
-    save_run_config(str(path), config)
-    rows, entries = [], []
-    for lane, (tag, evals, games) in enumerate(lanes):
-        for i, value in enumerate(evals):
-            # As the launcher writes them: metrics, then lane and its values.
-            metrics = {"loss": 0.5, "q_mean": 2.0, "eval_return": value}
-            rows.append({"env_step": 100 * (i + 1), **metrics, "lane": lane, **tag})
-        entries.append({**tag, "return_mean": sum(games) / len(games), "returns": games})
-    with open(path / rundir.METRICS_FILE, "w") as f:
-        f.writelines(json.dumps(row) + "\n" for row in rows)
-    with open(path / rundir.EVAL_FILE, "w") as f:
-        json.dump({"env_steps": 100 * len(lanes[0][1]), "episodes": 4, "lanes": entries}, f)
-    return path
-
-
 def test_merge_puts_the_kept_baseline_lanes_first_and_draws_the_whole_sweep(tmp_path):
     spec = load_spec(GAMMA)
     common = ["--algo", "dqn", "--preset", "data-efficient", "--total-steps", "300"]
-    kept = _write_run(
+    kept = write_record_run(
         tmp_path / "kept",
         common + ["--seeds", "2"],
         [
@@ -106,7 +88,7 @@ def test_merge_puts_the_kept_baseline_lanes_first_and_draws_the_whole_sweep(tmp_
             ({"seed": 1}, [2.0] * 3, [4.0] * 4),
         ],
     )
-    trained = _write_run(
+    trained = write_record_run(
         tmp_path / "trained",
         common + ["--seeds", "1", "--gamma", "0.9,0.8"],
         [
@@ -155,7 +137,7 @@ def test_a_sweep_reuses_the_matching_lanes_of_another_sweep(tmp_path):
     spec = load_spec(str(memory))
     gamma_argv = run_argv(load_spec(os.path.join(EXPERIMENTS, "ddpg_gamma")), "long", "x")[:-2]
     finals = {0.99: 3000.0, 0.9: 2000.0, 0.8: 1000.0}
-    kept = _write_run(
+    kept = write_record_run(
         experiments / "ddpg_gamma" / "figures" / "long_run",
         gamma_argv,
         [
@@ -166,7 +148,7 @@ def test_a_sweep_reuses_the_matching_lanes_of_another_sweep(tmp_path):
     )
     argv = run_argv(spec, "long", "x")
     assert baseline_source(str(memory), spec, "long", argv) == str(kept)
-    trained = _write_run(
+    trained = write_record_run(
         tmp_path / "trained",
         argv[:-2],
         [
@@ -208,10 +190,10 @@ def test_a_one_value_remainder_is_tagged_with_its_config_value(tmp_path):
     argv = run_argv(spec, "paper", "x")[:-2]
     assert argv[argv.index("--explore-steps") + 1] == "600000"
     common = ["--algo", "dqn", "--preset", "paper", "--seeds", "3", "--total-steps", "300"]
-    kept = _write_run(
+    kept = write_record_run(
         tmp_path / "kept", common, [({"seed": s}, [1.0], [2.0 + s]) for s in range(3)]
     )
-    trained = _write_run(
+    trained = write_record_run(
         tmp_path / "trained", argv, [({"seed": s}, [0.0], [1.0]) for s in range(3)]
     )
     dest = merge_baseline(str(kept), spec, "paper", str(trained), str(tmp_path / MERGED_DIR))

@@ -98,7 +98,9 @@ def test_smoke_budget_writes_figures_and_summary(folder, tmp_path, capsys, monke
     monkeypatch.setattr(
         experiment,
         "run_argv",
-        lambda spec, budget, out: real_argv(spec, budget, out) + ["--env", PROBE_ENV[spec["algo"]]],
+        lambda spec, budget, out, *seeds: (
+            real_argv(spec, budget, out, *seeds) + ["--env", PROBE_ENV[spec["algo"]]]
+        ),
     )
     code = main(folder, ["--out", str(run), "--figures-dir", str(figures)])
     assert code == 0
@@ -156,6 +158,32 @@ def test_smoke_budget_writes_figures_and_summary(folder, tmp_path, capsys, monke
         assert (run / "metrics.jsonl").read_text() == before  # finished: nothing retrained
         assert (run / "eval.json").stat().st_mtime_ns == evaluated  # nor evaluated again
         assert sorted(os.listdir(figures)) == figure_names  # figures copied again
+        _add_a_seed(folder, figures, tmp_path / "seed2", capsys)
+
+
+def _add_a_seed(folder, figures, out, capsys):
+    """--seeds 3 on ddpg_memory's finished 2-seed smoke budget trains seed 2 alone and
+    merges it into the kept record; asked again, or rerun without it, nothing trains."""
+    record = figures / "smoke_run"
+    with open(record / "eval.json") as f:
+        before = json.load(f)["lanes"]
+    capsys.readouterr()
+    assert main(folder, ["--out", str(out), "--figures-dir", str(figures), "--seeds", "3"]) == 0
+    assert "--seeds 1 --seed 2" in capsys.readouterr().out
+    config = json.loads((record / "config.json").read_text())
+    assert (config["seed"], config["seeds"]) == (0, 3)
+    with open(record / "eval.json") as f:
+        after = json.load(f)["lanes"]
+    assert [(e["memory_size"], e["seed"]) for e in after] == [
+        (m, s) for m in (1000, 100) for s in range(3)
+    ]
+    assert [e for e in after if e["seed"] < 2] == before  # the kept seeds as measured
+    rows = list(csv.DictReader(open(figures / "smoke_summary.csv")))
+    assert [int(row["n_seeds"]) for row in rows] == [3, 3]
+    for argv in (["--seeds", "3"], []):  # the kept 3 seeds are neither retrained nor replaced
+        assert main(folder, ["--out", str(out), "--figures-dir", str(figures), *argv]) == 0
+        assert "3 seeds per value: nothing to train" in capsys.readouterr().out
+        assert json.loads((record / "eval.json").read_text())["lanes"] == after
 
 
 def test_a_changed_experiment_is_not_resumed(tmp_path):

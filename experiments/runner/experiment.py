@@ -125,10 +125,15 @@ def flag(name: str) -> str:
     return "--" + name.replace("_", "-")
 
 
-def run_argv(spec: dict, budget: str, out: str) -> list[str]:
-    """The `jaxrl_hb.run` command line of the experiment at `budget`."""
-    preset, seeds, _, fixed = budget_plan(spec, budget)
+def run_argv(
+    spec: dict, budget: str, out: str, seeds: int | None = None, first_seed: int = 0
+) -> list[str]:
+    """The `jaxrl_hb.run` command line of the experiment at `budget`: the budget's seeds
+    from 0, or `seeds` seeds from `first_seed` (the seeds added to a finished budget)."""
+    preset, budget_seeds, _, fixed = budget_plan(spec, budget)
+    seeds = budget_seeds if seeds is None else seeds
     argv = ["--algo", spec["algo"], "--preset", preset, "--seeds", str(seeds)]
+    argv += ["--seed", str(first_seed)] if first_seed else []
     for name, values in trained_sweep(spec, budget).items():
         argv += [flag(name), ",".join(str(v) for v in values)]
     for name, value in fixed.items():
@@ -180,19 +185,30 @@ def finished(out: str) -> bool:
     return evaluated >= load_run_config(out, "out").total_steps
 
 
-def run_experiment(folder: str, budget: str, out: str, figures_dir: str, force=False) -> int:
+def run_experiment(
+    folder: str, budget: str, out: str, figures_dir: str, force=False, seeds: int | None = None
+) -> int:
     """Train the experiment's sweep into `out`; copy its figures and summary to figures_dir.
 
-    Returns the training CLI's exit status (0: done; the figures are then in place).
+    `seeds` (None: the budget's) is the seeds per swept value. Where the budget's kept
+    record has finished with fewer, only the missing seeds are trained (`seeds_to_add`)
+    and merged with it (`merge_seeds`), and the figures, record and verdict are of all
+    of them. Returns the training CLI's exit status (0: done; the figures are then in place).
     """
-    from jaxrl_hb.analysis.aggregate import SUMMARY_FILE
     from jaxrl_hb.launch import train as run
     from jaxrl_hb.store import rundir
 
     spec = load_spec(folder)
     if budget not in BUDGETS:
         raise ConfigError(f"budget={budget!r} is invalid: must be one of {list(BUDGETS)}")
-    argv = run_argv(spec, budget, out) + (["--force"] if force else [])
+    record = record_dir(figures_dir, budget)
+    adding = None if force else seeds_to_add(record, spec, budget, seeds)
+    if adding is not None and adding[1] == 0:
+        held = load_run_config(record, "the kept record").seeds
+        print(f"{record} holds {held} seeds per value: nothing to train", flush=True)
+        return 0
+    first_seed, count = adding if adding is not None else (0, seeds)
+    argv = run_argv(spec, budget, out, count, first_seed) + (["--force"] if force else [])
     baseline = baseline_source(folder, spec, budget, argv)  # checked before training
     done = False
     if not force and resumable(out, argv):
@@ -207,6 +223,18 @@ def run_experiment(folder: str, budget: str, out: str, figures_dir: str, force=F
             return code
     if baseline is not None:  # the experiment's figures and verdict are of every value
         out = merge_baseline(baseline, spec, budget, out, os.path.join(out, MERGED_DIR))
+    if adding is not None:  # ...and of every seed
+        out = merge_seeds(record, out, os.path.join(out, SEEDS_MERGED_DIR))
+    publish(folder, budget, out, figures_dir)
+    return 0
+
+
+def publish(folder: str, budget: str, out: str, figures_dir: str) -> None:
+    """Copy a finished (or merged) run's figures and summary into figures_dir, keep its
+    record there, and write and print the verdict on the paper's claim."""
+    from jaxrl_hb.analysis.aggregate import SUMMARY_FILE
+    from jaxrl_hb.store import rundir
+
     os.makedirs(figures_dir, exist_ok=True)
     for source, name in FIGURES.items():
         shutil.copy(
@@ -220,7 +248,6 @@ def run_experiment(folder: str, budget: str, out: str, figures_dir: str, force=F
         with open(os.path.join(figures_dir, f"{budget}_{VERDICT_FILE}"), "w") as f:
             f.write(table + "\n")
         print(table, flush=True)
-    return 0
 
 
 def baseline_source(folder: str, spec: dict, budget: str, argv: list[str]) -> str | None:
@@ -247,7 +274,7 @@ def baseline_source(folder: str, spec: dict, budget: str, argv: list[str]) -> st
         )
     kept = load_run_config(record, "baseline_from")
     wanted, _, _ = cli.parse_args(argv)
-    _, seeds, sweep, _ = budget_plan(spec, budget)
+    _, _, sweep, _ = budget_plan(spec, budget)
     field, values = next(iter(sweep.items()))
     lane = dataclasses.replace(wanted, **{field: values[0]})
     select = kept_lane_values(kept, lane)
@@ -264,11 +291,17 @@ def baseline_source(folder: str, spec: dict, budget: str, argv: list[str]) -> st
             f"baseline_from={name!r}: its {budget} run is not this sweep's {field}="
             f"{values[0]} lane (its config.json differs in {', '.join(differ)})"
         )
-    if kept.seed != wanted.seed or kept.seeds < seeds:
+    if not kept.seed <= wanted.seed <= wanted.seed + wanted.seeds <= kept.seed + kept.seeds:
+        more = (
+            f"; add them to it first: python experiments/{name}/run.py --budget {budget} "
+            f"--seeds {wanted.seed + wanted.seeds}"
+            if wanted.seed
+            else ""
+        )
         raise ConfigError(
             f"baseline_from={name!r}: its {budget} run has seeds {kept.seed}.."
             f"{kept.seed + kept.seeds - 1}, this budget needs "
-            f"{wanted.seed}..{wanted.seed + seeds - 1}"
+            f"{wanted.seed}..{wanted.seed + wanted.seeds - 1}{more}"
         )
     return record
 
@@ -287,7 +320,7 @@ MERGED_DIR = "with_baseline"
 
 def merge_baseline(record: str, spec: dict, budget: str, trained: str, dest: str) -> str:
     """Write into `dest` one run directory of the whole budget sweep: the baseline value's
-    lanes (the first `seeds` seeds of the kept `record`, of its lanes that are this
+    lanes (the `trained` run's seeds, of the kept `record`'s lanes that are this
     sweep's baseline (`kept_lane_values`), tagged with the swept field's baseline value)
     as lanes 0.., then the `trained` run's lanes; aggregate it (summary.csv
     and figures) and return `dest`.
@@ -298,7 +331,7 @@ def merge_baseline(record: str, spec: dict, budget: str, trained: str, dest: str
     from jaxrl_hb.analysis.aggregate import aggregate_run
     from jaxrl_hb.store import rundir
 
-    _, seeds, sweep, _ = budget_plan(spec, budget)
+    _, _, sweep, _ = budget_plan(spec, budget)
     field, values = next(iter(sweep.items()))
     kept, run = load_run_config(record, "baseline"), load_run_config(trained, "out")
     sources = [
@@ -306,7 +339,7 @@ def merge_baseline(record: str, spec: dict, budget: str, trained: str, dest: str
             path=record,
             seed=kept.seed,
             tag={field: values[0]},
-            seeds=tuple(kept.seed + i for i in range(seeds)),
+            seeds=tuple(range(run.seed, run.seed + run.seeds)),
             select=kept_lane_values(kept, dataclasses.replace(run, **{field: values[0]})),
         ),
         # A trained "sweep" of one value (explore_steps 600k beside a reused 800k) is a
@@ -320,6 +353,85 @@ def merge_baseline(record: str, spec: dict, budget: str, trained: str, dest: str
         f.writelines(json.dumps(row) + "\n" for row in merged_rows(sources))
     merged_eval = merged_eval_record(sources)
     merged_eval["baseline_from"] = spec["budgets"][budget]["baseline_from"]
+    rundir.write_json(os.path.join(dest, rundir.EVAL_FILE), merged_eval)
+    aggregate_run(dest)
+    return dest
+
+
+# Beside the run that trained the added seeds: it and the kept record as one run directory.
+SEEDS_MERGED_DIR = "with_kept_seeds"
+
+
+def seeds_to_add(record: str, spec: dict, budget: str, seeds: int | None):
+    """(first seed, count) to train so that the budget has `seeds` seeds per value (None:
+    the budget's own count), where its kept `record` has finished with fewer: the seeds
+    after the record's. None where the budget trains (or resumes) as it always does: no
+    finished record, a record of other settings (`record_differences`), or one of the
+    budget's own count. (next seed, 0), nothing to train, where the record holds the
+    seeds asked for, or more than the budget's when none are asked (seeds added before,
+    which a rerun must not replace). Raises ConfigError where `seeds` is fewer than the
+    record holds.
+    """
+    from jaxrl_hb.store import rundir
+
+    if not os.path.isfile(os.path.join(record, rundir.EVAL_FILE)):
+        return None
+    if record_differences(record, spec, budget):
+        return None
+    kept = load_run_config(record, "the kept record")
+    if seeds is not None and seeds < kept.seeds:
+        raise ConfigError(f"seeds={seeds} is fewer than the {kept.seeds} that {record} holds")
+    wanted = budget_plan(spec, budget)[1] if seeds is None else seeds
+    if seeds is None and wanted == kept.seeds:
+        return None
+    return kept.seed + kept.seeds, max(wanted - kept.seeds, 0)
+
+
+def record_differences(record: str, spec: dict, budget: str) -> list[str]:
+    """The config fields in which the kept `record` differs from the run the budget
+    trains, seeds and where it is written aside ("sweep" where the record does not
+    sweep the budget's whole sweep: a budget that reuses a baseline trains all values
+    but the baseline's, and its record, merged, holds them all)."""
+    from jaxrl_hb.launch import cli
+
+    kept = load_run_config(record, "the kept record")
+    wanted, _, _ = cli.parse_args(run_argv(spec, budget, "out"))
+    differ = config_differences(kept, wanted, ignore=("seeds", "seed", "out", "force", "sweep"))
+    sweep = budget_plan(spec, budget)[2]
+    if {name: tuple(values) for name, values in sweep.items()} != dict(kept.sweep):
+        differ.append("sweep")
+    return differ
+
+
+def merge_seeds(record: str, added: str, dest: str) -> str:
+    """Write into `dest` one run directory of the kept `record`'s lanes and the `added`
+    run's (its next seeds, of the same sweep), in the launcher's lane order (grid points
+    as swept, seeds innermost); aggregate it and return `dest`. Rows and eval.json
+    entries keep their measured values; only the lane index is renumbered.
+    """
+    from jaxrl_hb.analysis.aggregate import aggregate_run
+    from jaxrl_hb.store import rundir
+
+    kept, run = load_run_config(record, "the kept record"), load_run_config(added, "out")
+    if run.seed != kept.seed + kept.seeds or dict(run.sweep) != dict(kept.sweep):
+        raise ConfigError(
+            f"{added} (seeds {run.seed}..{run.seed + run.seeds - 1}) does not continue "
+            f"{record} (seeds {kept.seed}..{kept.seed + kept.seeds - 1}, the same sweep)"
+        )
+    sources = [LaneSource(path=record, seed=kept.seed, tag={}), LaneSource(added, run.seed, {})]
+    sweep = dict(kept.sweep)
+
+    def lane_order(entry: dict) -> tuple:
+        return (*(values.index(entry[name]) for name, values in sweep.items()), entry["seed"])
+
+    lanes = sorted((rows for s in sources for rows in s.lanes()), key=lambda r: lane_order(r[0]))
+    merged_eval = merged_eval_record(sources)
+    merged_eval["lanes"].sort(key=lane_order)
+    os.makedirs(dest, exist_ok=True)
+    save_run_config(dest, dataclasses.replace(kept, seeds=kept.seeds + run.seeds, out=dest))
+    with open(os.path.join(dest, rundir.METRICS_FILE), "w") as f:
+        for index, rows in enumerate(lanes):
+            f.writelines(json.dumps({**row, "lane": index}) + "\n" for row in rows)
     rundir.write_json(os.path.join(dest, rundir.EVAL_FILE), merged_eval)
     aggregate_run(dest)
     return dest
@@ -593,20 +705,35 @@ def main(folder: str, argv=None) -> int:
     )
     parser.add_argument("--force", action="store_true", help="overwrite an existing run directory")
     parser.add_argument(
+        "--seeds",
+        type=int,
+        help="seeds per swept value (default: the budget's); where the budget's kept record "
+        "has finished with fewer, only the missing ones train, and are merged with it",
+    )
+    parser.add_argument(
         "--verdict",
         action="store_true",
         help="train nothing: print the verdict on the paper's claim at --budget from the "
         "kept record in the figures dir (or its summary.csv) and exit",
     )
     args = parser.parse_args(argv)
-    out = args.out or os.path.join("runs", "experiments", f"{name}-{args.budget}")
     figures = args.figures_dir or os.path.join(folder, "figures")
     try:
+        if args.seeds is not None and args.seeds < 1:
+            raise ConfigError(f"seeds={args.seeds} is invalid: must be at least 1")
+        spec = load_spec(folder)
+        adding = None
+        if not args.force:
+            adding = seeds_to_add(record_dir(figures, args.budget), spec, args.budget, args.seeds)
+        default = f"{name}-{args.budget}"
+        if adding is not None and adding[1]:  # the added seeds train in their own directory
+            default += f"-seeds{adding[0]}-{adding[0] + adding[1] - 1}"
+        out = args.out or os.path.join("runs", "experiments", default)
         if args.verdict:
             table = experiment_verdict(folder, args.budget, verdict_source(figures, args.budget))
             print(table if table is not None else f"{name} sweeps nothing: no verdict to give")
             return 0
-        return run_experiment(folder, args.budget, out, figures, force=args.force)
+        return run_experiment(folder, args.budget, out, figures, args.force, args.seeds)
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -2,6 +2,8 @@
 
     python experiments/run_all.py --budget cpu            # all six, cheapest first
     python experiments/run_all.py --budget cpu dqn_gamma  # only the ones named
+    python experiments/run_all.py --budget long --seeds 2 dqn_baseline dqn_memory
+                                                          # add seeds to finished ones
 
 An experiment whose finished record is kept (figures/<budget>_run/eval.json) and whose
 run directory is absent is skipped; --rerun trains it again.
@@ -15,7 +17,13 @@ import argparse
 import os
 import sys
 
-from experiments.runner.experiment import BUDGETS, record_dir, refresh_readme_table, run_experiment
+from experiments.runner.experiment import (
+    BUDGETS,
+    default_run_dir,
+    record_dir,
+    refresh_readme_table,
+    run_experiment,
+)
 from jaxrl_hb.launch.config import ConfigError
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -51,7 +59,15 @@ def main(argv=None) -> int:
         action="store_true",
         help="train an experiment again even when its finished record is already kept",
     )
+    parser.add_argument(
+        "--seeds",
+        type=int,
+        help="seeds per swept value: a finished experiment's kept record with fewer gets "
+        "the missing ones trained and merged (as run.py --seeds)",
+    )
     args = parser.parse_args(argv)
+    if args.seeds is not None and args.seeds < 1:
+        parser.error(f"--seeds {args.seeds} is invalid: must be at least 1")
     unknown = [name for name in args.names if name not in ORDER]
     if unknown:
         parser.error(f"unknown experiment {unknown[0]!r}: must be one of {', '.join(ORDER)}")
@@ -61,14 +77,15 @@ def main(argv=None) -> int:
                 print(f"experiments/{name}/README.md: budget table rewritten")
         return 0
     for name in args.names or ORDER:
-        folder = os.path.join(HERE, name)
-        out = os.path.join("runs", "experiments", f"{name}-{args.budget}")
-        kept = record_dir(os.path.join(folder, "figures"), args.budget)
-        if not args.rerun and already_kept(out, kept):
-            print(f"{name} ({args.budget}): finished, its record is kept in {kept}; skipped")
-            continue
+        folder, budget = os.path.join(HERE, name), args.budget
+        figures = os.path.join(folder, "figures")
+        kept = record_dir(figures, budget)
         try:
-            code = run_experiment(folder, args.budget, out, os.path.join(folder, "figures"))
+            out = default_run_dir(folder, budget, figures, args.seeds)
+            if not args.rerun and args.seeds is None and already_kept(out, kept):
+                print(f"{name} ({budget}): finished, its record is kept in {kept}; skipped")
+                continue
+            code = run_experiment(folder, budget, out, figures, seeds=args.seeds)
         except ConfigError as err:
             print(f"error: {name}: {err}", file=sys.stderr)
             return 2

@@ -296,3 +296,28 @@ def test_refresh_rewrites_a_table_of_an_older_header(tmp_path):
     assert (folder / "README.md").read_text() == f"# title\n\n{current}\n\nafter\n"
     assert "| `long` | `default` | 3 |" in current and current.endswith("| late |")
     assert refresh_readme_table(str(folder)) is False  # current now: nothing to write
+
+
+def test_run_all_adds_seeds_to_kept_records_in_their_own_run_directories(
+    tmp_path, monkeypatch, capsys
+):
+    """--seeds 2 on the committed long records: dqn_memory holds seed 0 and trains seed 1
+    in a directory of its own; dqn_baseline holds both (the runner says so); neither is
+    skipped as kept."""
+    run_all = load_run_all()
+    calls = []
+    monkeypatch.setattr(
+        run_all,
+        "run_experiment",
+        lambda folder, budget, out, figures, seeds: calls.append((folder, out, seeds)) or 0,
+    )
+    monkeypatch.chdir(tmp_path)
+    assert run_all.main(["--budget", "long", "--seeds", "2", "dqn_baseline", "dqn_memory"]) == 0
+    assert [(os.path.basename(f), out, seeds) for f, out, seeds in calls] == [
+        ("dqn_baseline", os.path.join("runs", "experiments", "dqn_baseline-long"), 2),
+        ("dqn_memory", os.path.join("runs", "experiments", "dqn_memory-long-seeds1-1"), 2),
+    ]
+    assert "skipped" not in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        run_all.main(["--budget", "long", "--seeds", "0", "dqn_memory"])
+    assert "--seeds 0 is invalid" in capsys.readouterr().err

@@ -692,6 +692,20 @@ def verdict_source(figures_dir: str, budget: str) -> str:
     return record if os.path.isdir(record) else os.path.join(figures_dir, f"{budget}_summary.csv")
 
 
+def default_run_dir(folder: str, budget: str, figures_dir: str, seeds=None, force=False) -> str:
+    """Where the experiment trains at `budget`: runs/experiments/<name>-<budget>, or
+    for seeds added to its kept record (`seeds_to_add`) <name>-<budget>-seeds<first>-<last>,
+    so the run that made the record is never overwritten."""
+    name = os.path.basename(os.path.abspath(folder))
+    adding = None
+    if not force:
+        adding = seeds_to_add(record_dir(figures_dir, budget), load_spec(folder), budget, seeds)
+    suffix = ""
+    if adding is not None and adding[1]:
+        suffix = f"-seeds{adding[0]}-{adding[0] + adding[1] - 1}"
+    return os.path.join("runs", "experiments", f"{name}-{budget}{suffix}")
+
+
 def main(folder: str, argv=None) -> int:
     """The CLI every experiments/<name>/run.py calls with its own folder."""
     name = os.path.basename(os.path.abspath(folder))
@@ -721,14 +735,7 @@ def main(folder: str, argv=None) -> int:
     try:
         if args.seeds is not None and args.seeds < 1:
             raise ConfigError(f"seeds={args.seeds} is invalid: must be at least 1")
-        spec = load_spec(folder)
-        adding = None
-        if not args.force:
-            adding = seeds_to_add(record_dir(figures, args.budget), spec, args.budget, args.seeds)
-        default = f"{name}-{args.budget}"
-        if adding is not None and adding[1]:  # the added seeds train in their own directory
-            default += f"-seeds{adding[0]}-{adding[0] + adding[1] - 1}"
-        out = args.out or os.path.join("runs", "experiments", default)
+        out = args.out or default_run_dir(folder, args.budget, figures, args.seeds, args.force)
         if args.verdict:
             table = experiment_verdict(folder, args.budget, verdict_source(figures, args.budget))
             print(table if table is not None else f"{name} sweeps nothing: no verdict to give")

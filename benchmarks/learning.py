@@ -48,6 +48,9 @@ ANCHORS = {
         "TD3 (Fujimoto et al., 10 seeds)": {100_000: 660, 300_000: 2410, 1_000_000: 3391},
         "CleanRL TD3": {100_000: 300, 300_000: 1400, 1_000_000: 3135},
         "CleanRL DDPG": {100_000: 280, 300_000: 1000, 1_000_000: 1577},
+        # Hopper-v4 means over 10 seeds, the SimbaV2 repository's results/baseline CSVs.
+        "SimbaV2, UTD 2 (v4)": {100_000: 2821, 300_000: 3502, 1_000_000: 4054},
+        "CrossQ (v4)": {100_000: 2764, 300_000: 2644, 1_000_000: 2467},
     },
     "walker2d": {
         "TD3 (Fujimoto et al.) at 300k": {300_000: 3336},

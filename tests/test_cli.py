@@ -88,6 +88,11 @@ def test_a_tiny_hopper_run_trains_evaluates_and_films(tmp_path, capsys):
     # key): one frame per video_frame_stride-th step of it.
     stride = HopperMJX.spec.video_frame_stride
     assert len(frames) == -(-final["lengths"][0] // stride)
+    # The run's lane played in gymnasium's native Hopper-v5, into a folder of its lane.
+    assert evaluate.main([str(out), "--native", "--episodes", "1", "--no-video"]) == 0
+    played = json.loads((out / "evaluations" / "native_step_80_lane0" / "eval.json").read_text())
+    assert (played["env"], played["lane"], played["env_steps"]) == ("hopper", 0, 80)
+    assert len(played["returns"]) == 1 and 1 <= played["lengths"][0] <= 1000
 
 
 def test_evaluations_and_videos_share_one_compiled_program(tmp_path, monkeypatch):

@@ -8,7 +8,7 @@ and lane<L>.mp4. With the run's own episode count, the returns at the final chec
 are the ones in the run's eval.json (same keys, same games).
 
 With `--native` the policy of one lane (or an exported policy) plays gymnasium's own env
-instead (`launch/native.py`): results go to RUN_DIR/evaluations/native_step_<N>/ (or
+instead (`launch/native.py`): results go to RUN_DIR/evaluations/native_step_<N>_lane<L>/ (or
 POLICY/native/) as eval.json and episode0.mp4.
 """
 
@@ -184,12 +184,16 @@ def evaluate_native_cli(args, say=print) -> dict:
     out_dir = (
         os.path.join(args.run_dir, "native")
         if exported
-        else os.path.join(args.run_dir, EVALUATIONS_DIR, f"native_step_{policy.spec.env_steps}")
+        # one folder per lane: the lanes of a sweep played natively do not overwrite each other
+        else os.path.join(
+            args.run_dir, EVALUATIONS_DIR, f"native_step_{policy.spec.env_steps}_lane{args.lane}"
+        )
     )
     result = {
         "env": policy.spec.env,
         "native": True,
         "env_steps": policy.spec.env_steps,
+        **({} if exported else {"lane": args.lane}),
         "seed": args.seed,
         "episodes": episodes,
         "returns": [float(x) for x in returns],

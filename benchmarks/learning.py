@@ -65,7 +65,11 @@ ANCHORS = {
     "breakout": {
         "random agent": {0: 1.7, 10_000_000: 1.7},
         "the paper (Fig. 3)": {0: 2.0, 10_000_000: 2.0},
-        "DrQ(epsilon) at 100k": {100_000: 16.1},
+        # DrQ(epsilon) and SPR: 100 runs each, the IRIS repository's Atari-100k score
+        # files; Agarwal et al. (2021) report 16.1 for DrQ(epsilon) from their own runs.
+        "DrQ(epsilon) at 100k": {100_000: 19.8},
+        "SPR at 100k": {100_000: 19.6},
+        "DrQ(epsilon), Agarwal et al.": {100_000: 16.1},
         "MR.Q": {100_000: 10.8, 400_000: 16.9},
     },
     "pong": {
@@ -219,7 +223,7 @@ def plot_learning(
         ax.plot([step], [final["mean"]], "kD", label=f"final evaluation at {step:,} (mean, seeds)")
     last_step = max((p["env_step"] for p in mean), default=1)
     anchors = ANCHORS.get(env, {})
-    for (label, points), color in zip(anchors.items(), ("C3", "C2", "C1", "C4", "C5")):
+    for (label, points), color in zip(anchors.items(), ("C3", "C2", "C1", "C4", "C5", "C6", "C8")):
         if len(points) > 1 and len(set(points.values())) == 1:  # a level (a random agent)
             ax.axhline(next(iter(points.values())), color=color, ls=":", label=label, alpha=0.8)
             continue

@@ -76,6 +76,8 @@ def table_rows() -> list[str]:
             with open(native_path) as f:
                 native = json.load(f)
         ratio = native["return_mean"] / measured if native and measured else None
+        # Game scores (discrete actions: ALE) are tens of points: one decimal; returns: none.
+        digits = 1 if spec.get("num_actions") else 0
         rows.append(
             "| "
             + " | ".join(
@@ -86,8 +88,8 @@ def table_rows() -> list[str]:
                     f"{spec['env_steps']:,}",
                     str(config["seed"]),
                     manifest.get("weights_dtype", "float32"),
-                    f"{measured:.0f}" if measured is not None else "-",
-                    f"{native['return_mean']:.0f} +- {native['return_std']:.0f} "
+                    f"{measured:.{digits}f}" if measured is not None else "-",
+                    f"{native['return_mean']:.{digits}f} +- {native['return_std']:.{digits}f} "
                     f"({native['episodes']})"
                     if native
                     else "-",

@@ -151,11 +151,11 @@ PRESETS = {
     ),
 }
 
-# Measured (BENCHMARKS.md, "DQN: the data-efficient preset on Breakout"): printed at the
+# Measured (BENCHMARKS.md, "DQN on Breakout": two runs of 2 seeds each): printed at the
 # end of a run of exactly this preset and budget (launch/results.expected_return_line).
 EXPECTED_RETURNS = {
-    ("default", 100_000): "about 14 (2 seeds of these settings measured there: 12.5 and "
-    "16.7 over 10 full games each; the published DrQ(epsilon) scores 16.1)",
+    ("default", 100_000): "about 16 (4 seeds of these settings measured: 12.5, 16.7, 17.8 "
+    "and 17.1 over 10 full games each; the published DrQ(epsilon) scores 16.1-19.8)",
 }
 
 # The name the registry reads (algos.base.algorithm_from).

@@ -110,3 +110,11 @@ def test_added_seeds_of_a_reused_baseline_must_be_in_its_record():
         r"python experiments/dqn_baseline/run.py --budget long --seeds 3",
     ):
         baseline_source(folder, spec, "long", run_argv(spec, "long", "out", 2, 1))
+
+
+def test_a_bad_seed_count_gets_one_line_and_exit_2(capsys):
+    from experiments.runner.experiment import main
+
+    assert main(DDPG_GAMMA, ["--budget", "long", "--seeds", "0"]) == 2
+    err = capsys.readouterr().err
+    assert err == "error: seeds=0 is invalid: must be at least 1\n"

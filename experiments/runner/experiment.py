@@ -735,11 +735,11 @@ def main(folder: str, argv=None) -> int:
     try:
         if args.seeds is not None and args.seeds < 1:
             raise ConfigError(f"seeds={args.seeds} is invalid: must be at least 1")
-        out = args.out or default_run_dir(folder, args.budget, figures, args.seeds, args.force)
         if args.verdict:
             table = experiment_verdict(folder, args.budget, verdict_source(figures, args.budget))
             print(table if table is not None else f"{name} sweeps nothing: no verdict to give")
             return 0
+        out = args.out or default_run_dir(folder, args.budget, figures, args.seeds, args.force)
         return run_experiment(folder, args.budget, out, figures, args.force, args.seeds)
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)

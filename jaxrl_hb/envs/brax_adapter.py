@@ -86,7 +86,9 @@ def shapes(name: str) -> Shapes:
     From a traced reset: brax's own `observation_size` runs one reset eagerly, op by op,
     which takes minutes on CPU for Ant."""
     env = raw_env(name)
-    reset = jax.eval_shape(env.reset, jax.random.key(0))
+    # An abstract key (shape and dtype only): no random stream exists, none is reused.
+    abstract_key = jax.eval_shape(jax.random.key, 0)
+    reset = jax.eval_shape(env.reset, abstract_key)
     return Shapes(int(reset.obs.shape[-1]), int(env.action_size))
 
 

@@ -19,9 +19,9 @@ import sys
 
 from experiments.runner.experiment import (
     BUDGETS,
-    default_run_dir,
     record_dir,
     refresh_readme_table,
+    run_dir,
     run_experiment,
 )
 from jaxrl_hb.launch.config import ConfigError
@@ -81,11 +81,12 @@ def main(argv=None) -> int:
         figures = os.path.join(folder, "figures")
         kept = record_dir(figures, budget)
         try:
-            out = default_run_dir(folder, budget, figures, args.seeds)
-            if not args.rerun and args.seeds is None and already_kept(out, kept):
+            # Without --seeds the budget trains (or resumes) in its plain run directory.
+            plain = run_dir(folder, budget)
+            if not args.rerun and args.seeds is None and already_kept(plain, kept):
                 print(f"{name} ({budget}): finished, its record is kept in {kept}; skipped")
                 continue
-            code = run_experiment(folder, budget, out, figures, seeds=args.seeds)
+            code = run_experiment(folder, budget, None, figures, seeds=args.seeds)
         except ConfigError as err:
             print(f"error: {name}: {err}", file=sys.stderr)
             return 2

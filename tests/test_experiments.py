@@ -304,19 +304,21 @@ def test_run_all_adds_seeds_to_kept_records_in_their_own_run_directories(
     """--seeds 2 on the committed long records: dqn_memory holds seed 0 and trains seed 1
     in a directory of its own; dqn_baseline holds both (the runner says so); neither is
     skipped as kept."""
+    from jaxrl_hb.launch import train
+
     run_all = load_run_all()
-    calls = []
-    monkeypatch.setattr(
-        run_all,
-        "run_experiment",
-        lambda folder, budget, out, figures, seeds: calls.append((folder, out, seeds)) or 0,
-    )
+    trained = []  # the training CLI's argv; its exit status 3 stops the chain there
+    monkeypatch.setattr(train, "main", lambda argv: trained.append(argv) or 3)
     monkeypatch.chdir(tmp_path)
-    assert run_all.main(["--budget", "long", "--seeds", "2", "dqn_baseline", "dqn_memory"]) == 0
-    assert [(os.path.basename(f), out, seeds) for f, out, seeds in calls] == [
-        ("dqn_baseline", os.path.join("runs", "experiments", "dqn_baseline-long"), 2),
-        ("dqn_memory", os.path.join("runs", "experiments", "dqn_memory-long-seeds1-1"), 2),
-    ]
+    assert run_all.main(["--budget", "long", "--seeds", "2", "dqn_baseline"]) == 0
+    assert trained == []  # both seeds are in its kept record
+    assert "holds 2 seeds per value: nothing to train" in capsys.readouterr().out
+    assert run_all.main(["--budget", "long", "--seeds", "2", "dqn_memory"]) == 3
+    [argv] = trained
+    assert argv[argv.index("--seeds") + 1 : argv.index("--seeds") + 4] == ["1", "--seed", "1"]
+    assert argv[argv.index("--out") + 1] == os.path.join(
+        "runs", "experiments", "dqn_memory-long-seeds1-1"
+    )
     assert "skipped" not in capsys.readouterr().out
     with pytest.raises(SystemExit):
         run_all.main(["--budget", "long", "--seeds", "0", "dqn_memory"])

@@ -186,9 +186,15 @@ def finished(out: str) -> bool:
 
 
 def run_experiment(
-    folder: str, budget: str, out: str, figures_dir: str, force=False, seeds: int | None = None
+    folder: str,
+    budget: str,
+    out: str | None,
+    figures_dir: str,
+    force=False,
+    seeds: int | None = None,
 ) -> int:
-    """Train the experiment's sweep into `out`; copy its figures and summary to figures_dir.
+    """Train the experiment's sweep into `out` (None: `run_dir`'s); copy its figures and
+    summary to figures_dir.
 
     `seeds` (None: the budget's) is the seeds per swept value. Where the budget's kept
     record has finished with fewer, only the missing seeds are trained (`seeds_to_add`)
@@ -208,6 +214,7 @@ def run_experiment(
         print(f"{record} holds {held} seeds per value: nothing to train", flush=True)
         return 0
     first_seed, count = adding if adding is not None else (0, seeds)
+    out = out or run_dir(folder, budget, adding)
     argv = run_argv(spec, budget, out, count, first_seed) + (["--force"] if force else [])
     baseline = baseline_source(folder, spec, budget, argv)  # checked before training
     done = False
@@ -692,14 +699,12 @@ def verdict_source(figures_dir: str, budget: str) -> str:
     return record if os.path.isdir(record) else os.path.join(figures_dir, f"{budget}_summary.csv")
 
 
-def default_run_dir(folder: str, budget: str, figures_dir: str, seeds=None, force=False) -> str:
-    """Where the experiment trains at `budget`: runs/experiments/<name>-<budget>, or
-    for seeds added to its kept record (`seeds_to_add`) <name>-<budget>-seeds<first>-<last>,
-    so the run that made the record is never overwritten."""
+def run_dir(folder: str, budget: str, adding: tuple[int, int] | None = None) -> str:
+    """Where the experiment trains at `budget`: runs/experiments/<name>-<budget>, or, for
+    seeds added to its kept record (`adding`, from `seeds_to_add`),
+    <name>-<budget>-seeds<first>-<last>, so the run that made the record is never
+    overwritten."""
     name = os.path.basename(os.path.abspath(folder))
-    adding = None
-    if not force:
-        adding = seeds_to_add(record_dir(figures_dir, budget), load_spec(folder), budget, seeds)
     suffix = ""
     if adding is not None and adding[1]:
         suffix = f"-seeds{adding[0]}-{adding[0] + adding[1] - 1}"
@@ -739,8 +744,7 @@ def main(folder: str, argv=None) -> int:
             table = experiment_verdict(folder, args.budget, verdict_source(figures, args.budget))
             print(table if table is not None else f"{name} sweeps nothing: no verdict to give")
             return 0
-        out = args.out or default_run_dir(folder, args.budget, figures, args.seeds, args.force)
-        return run_experiment(folder, args.budget, out, figures, args.force, args.seeds)
+        return run_experiment(folder, args.budget, args.out, figures, args.force, args.seeds)
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

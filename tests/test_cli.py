@@ -133,6 +133,8 @@ BAD_INPUTS = [
     (["--algo", "dqn", "--lane-batching", "pmap"], "lane-batching='pmap' is invalid"),
     (["--algo", "dqn", "--compute-dtype", "float16"], "compute-dtype='float16' is invalid"),
     (["--compute-dtype", "bfloat16"], "compute-dtype"),  # DQN only
+    (["--algo", "dqn", "--reset-every", "-1"], "reset-every=-1 is invalid: must be 0 (never)"),
+    (["--reset-every", "1000"], "reset-every"),  # DQN only
     (["--total-steps", "0"], "total-steps=0"),
     (["--batch-size", "0"], "batch-size=0"),
     (["--memory-size", "-5"], "memory-size=-5"),

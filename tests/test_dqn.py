@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxrl_hb.algos.dqn.agent import epsilon_at, make_dqn
+from jaxrl_hb.algos.dqn.agent import RESET_STREAM, epsilon_at, make_dqn
 from jaxrl_hb.algos.dqn.networks import MLPQNetwork, NatureQNetwork
 from jaxrl_hb.core.networks import lecun_normal_1d
 from jaxrl_hb.core.trees import Transition
@@ -64,10 +64,10 @@ def test_nature_network_shapes_and_parameter_count():
     assert sum(x.size for x in jax.tree.leaves(params)) == expected
 
 
-def _chain_run(double: bool, chunks=60, seed=0, dtype=jnp.float32):
+def _chain_run(double: bool, chunks=60, seed=0, dtype=jnp.float32, reset_every=0):
     env = ChainProbe(num_envs=8, length=5)
     network = MLPQNetwork((64, 64), 2, dtype=dtype)
-    agent = make_dqn(network, jnp.zeros((env.obs_dim,)), 2, double=double)
+    agent = make_dqn(network, jnp.zeros((env.obs_dim,)), 2, double=double, reset_every=reset_every)
     example = Transition(
         obs=jnp.zeros((env.obs_dim,)),
         action=jnp.zeros((), jnp.int32),
@@ -103,6 +103,64 @@ def test_dqn_learns_exact_chain_values_in_bfloat16():
     assert q.dtype == np.float32
     np.testing.assert_allclose(q, q_star, atol=0.06)
     assert (q.argmax(axis=1) == 1).all()
+
+
+def test_dqn_learns_exact_chain_values_after_a_reset():
+    """A reset at update 1500 of ~2950 (the MLP has no conv encoder: every layer is drawn
+    afresh, Adam restarts) and the values are relearned from the replay to the same
+    tolerance."""
+    q, q_star, metrics = _chain_run(double=True, reset_every=1500)
+    # 50 updates per chunk, the first chunk warming up (200 env steps): 60 chunks make
+    # 2,950 updates, so exactly one reset, at 1,500
+    assert int(metrics.updates) == 50
+    np.testing.assert_allclose(q, q_star, atol=0.05)
+    assert (q.argmax(axis=1) == 1).all()
+
+
+class TinyConvQ(nn.Module):
+    """A conv encoder and a dense head on [..., 6, 6, 2] inputs: the shape of the Nature
+    CNN's parameter tree (Conv_*, then Dense_*) at a test's size."""
+
+    @nn.compact
+    def __call__(self, obs):
+        x = nn.relu(nn.Conv(4, (3, 3))(obs))
+        x = nn.relu(nn.Dense(8)(x.reshape(x.shape[:-3] + (-1,))))
+        return nn.Dense(3)(x)
+
+
+def test_a_reset_draws_the_dense_layers_afresh_and_keeps_the_encoder():
+    net, obs = TinyConvQ(), jax.random.uniform(jax.random.key(0), (5, 6, 6, 2))
+    batch = Transition(
+        obs=obs,
+        action=jnp.array([0, 1, 2, 0, 1]),
+        reward=jnp.arange(5.0),
+        next_obs=obs[::-1],
+        terminated=jnp.array([False, True, False, False, True]),
+    )
+    hp = dqn_hparams(lr=0.01)
+    plain, resetting = (make_dqn(net, obs[0], 3, reset_every=n) for n in (0, 3))
+    state = plain.init(jax.random.key(1), hp)
+    a, b = state, state
+    for n in range(1, 4):
+        key = jax.random.key(10 + n)
+        a, _ = jax.jit(plain.update)(a, batch, hp, key)
+        b, _ = jax.jit(resetting.update)(b, batch, hp, key)
+        if n < 3:  # no reset yet: the same update, bit for bit
+            assert all(jax.tree.leaves(jax.tree.map(np.array_equal, a, b)))
+    fresh = net.init(jax.random.fold_in(key, RESET_STREAM), obs[:1])["params"]
+    kept, got = a.params["params"], b.params["params"]
+    assert sorted(got) == ["Conv_0", "Dense_0", "Dense_1"]
+    # the encoder has all three updates; the dense layers are a fresh draw
+    assert all(jax.tree.leaves(jax.tree.map(np.array_equal, got["Conv_0"], kept["Conv_0"])))
+    for name in ("Dense_0", "Dense_1"):
+        assert all(jax.tree.leaves(jax.tree.map(np.array_equal, got[name], fresh[name])))
+        assert not np.array_equal(got[name]["kernel"], kept[name]["kernel"])
+    # Adam restarts for every layer; the update count and the target go on
+    adam = b.opt_state  # optax's ScaleByAdamState
+    assert int(adam.count) == 0
+    assert all(float(jnp.abs(x).max()) == 0 for x in jax.tree.leaves(adam.mu))
+    assert int(b.updates) == 3
+    assert all(jax.tree.leaves(jax.tree.map(np.array_equal, b.target_params, a.target_params)))
 
 
 def test_nature_network_in_bfloat16_keeps_float32_params_and_outputs(dueling=True):

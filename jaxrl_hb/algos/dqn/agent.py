@@ -6,6 +6,9 @@ Loss: Huber(Q(s, a) - y) averaged over the batch, with
 With an n-step replay, r is the sampled discounted n-step return and the batch's
 `discount` (gamma^m (1 - terminated)) replaces gamma * (1 - terminated).
 The target network Q' is a copy of Q refreshed every `target_update_every` updates.
+With `reset_every` > 0 the Q-network's dense layers are drawn afresh every that many
+updates and Adam's state restarts, while the convolutional encoder keeps its weights
+(the last-layer resets of Nikishin et al. 2022, against the primacy bias).
 Actions are epsilon-greedy, epsilon falling linearly from `epsilon_start` to
 `epsilon_end` over the first `explore_steps` env steps (the paper: 1 -> 0.1 over 800k).
 """
@@ -92,6 +95,26 @@ def apply_gradients(state: DQNState, grads, hparams: HParams) -> DQNState:
     )
 
 
+# The key stream of the resets' fresh draws, folded into the update's key.
+RESET_STREAM = 7
+
+
+def is_encoder(module_name: str) -> bool:
+    """Whether a top-level module of the Q-network is its convolutional encoder (kept by
+    a reset; the rest, its dense layers, are drawn afresh)."""
+    return module_name.startswith("Conv")
+
+
+def reset_dense_layers(params: PyTree, fresh: PyTree) -> PyTree:
+    """params with every top-level module but the encoder's (`is_encoder`) from `fresh`.
+
+    params, fresh: flax variable trees {"params": {module name: subtree}} of one network.
+    """
+    layers = params["params"]
+    kept = {name: layers[name] if is_encoder(name) else fresh["params"][name] for name in layers}
+    return {**params, "params": kept}
+
+
 def make_dqn(
     q_network: nn.Module,
     obs_example: chex.Array,
@@ -99,6 +122,7 @@ def make_dqn(
     double: bool = True,
     augment: Callable | None = None,
     shared_target: bool = False,
+    reset_every: int = 0,
 ):
     """Build DQN's pure functions for a Q-network mapping obs [..., *obs_shape] -> [..., A].
 
@@ -107,6 +131,11 @@ def make_dqn(
     every update (e.g. `augment.random_shift`); None: no augmentation.
     shared_target: the caller guarantees the target is refreshed on every update
     (target_update_every == 1), so Q' = Q and s' needs one forward pass, not two.
+    reset_every: after every that many updates the dense layers are drawn afresh from
+    the update's key (folded with RESET_STREAM) and Adam's state restarts: a full
+    restart, since Adam's one step count cannot restart for some layers alone and fresh
+    moments under an old count would make the first steps ~3x too large. The target is
+    left to its own schedule. 0: never.
     """
 
     def init(key: chex.PRNGKey, hparams: HParams) -> DQNState:
@@ -144,7 +173,19 @@ def make_dqn(
         (loss, q), grads = jax.value_and_grad(td_loss, has_aux=True)(
             state.params, q_network, batch, target_q
         )
-        return apply_gradients(state, grads, hparams), {"loss": loss, "q_mean": jnp.mean(q)}
+        state = apply_gradients(state, grads, hparams)
+        if reset_every:
+            state = jax.lax.cond(
+                state.updates % reset_every == 0,
+                lambda s: reset(s, jax.random.fold_in(key, RESET_STREAM)),
+                lambda s: s,
+                state,
+            )
+        return state, {"loss": loss, "q_mean": jnp.mean(q)}
+
+    def reset(state: DQNState, key: chex.PRNGKey) -> DQNState:
+        params = reset_dense_layers(state.params, q_network.init(key, obs_example[None]))
+        return state.replace(params=params, opt_state=_adam.init(params))
 
     return Agent(
         init=init,

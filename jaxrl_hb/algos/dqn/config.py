@@ -53,6 +53,12 @@ class DQNSettings:
     augment: bool = setting(
         False, "random shifts (+-4 px, edge padded) of s and s' in every update (DrQ)"
     )
+    reset_every: int = setting(
+        0,
+        "gradient updates between resets: the dense layers drawn afresh and Adam "
+        "restarted, the conv encoder kept (0: never)",
+        check=at_least(0, "0 (never) or a positive number of updates"),
+    )
     fire_on_life_loss: bool = setting(
         True, "press FIRE on the step after a life is lost (serves the next ball)"
     )

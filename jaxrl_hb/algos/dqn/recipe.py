@@ -105,6 +105,7 @@ def build_agent(config):
         augment=random_shift if config.augment else None,
         shared_target=config.target_update_every == 1
         and "target_update_every" not in dict(config.sweep),
+        reset_every=config.reset_every,
     )
 
 

@@ -154,6 +154,11 @@ BAD_INPUTS = [
         ["--preset", "td3", "--weight-norm"],
         "weight-norm=True is invalid: must be off without --batch-renorm",
     ),
+    (["--actor-average-tau", "1.5"], "actor-average-tau=1.5 is invalid: must be in [0, 1]"),
+    (
+        ["--preset", "td3", "--actor-average-tau", "0.01"],
+        "actor-average-tau=0.01 is invalid: must be 0 without --batch-renorm",
+    ),
     (["--seed", "-1"], "seed=-1"),
     (["--total-steps", "abc"], "invalid int value: 'abc'"),
     (["--critic-hidden", "a,b"], "not comma-separated integers"),

@@ -298,3 +298,57 @@ def test_crossq_update_block_equals_select_based_updates():
     blocked, _ = jax.jit(agent.update_block)(state, batches, hparams, update_keys)
     for got, want in zip(jax.tree.leaves(blocked), jax.tree.leaves(reference), strict=True):
         np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-7)
+
+
+def test_averaged_actor_is_evaluated_and_leaves_training_unchanged():
+    """actor_average_tau: the state's target_actor_params follow the actor by Polyak
+    averaging on each actor step (batch renorm's int step counts copied), greedy acts
+    with them, and everything the training reads is bit for bit the plain learner's."""
+    from jaxrl_hb.algos.ddpg.agent import average_variables
+    from jaxrl_hb.algos.ddpg.networks import RenormActor
+
+    env, plain, _ = probe_trainer(num_critics=2, policy_delay=2, batch_renorm=True)
+    _, averaging, _ = probe_trainer(
+        num_critics=2, policy_delay=2, batch_renorm=True, actor_average_tau=0.25
+    )
+    hparams = probe_hparams(target_noise=0.2)
+    a = plain.init(jax.random.key(0), hparams)
+    b = averaging.init(jax.random.key(0), hparams)
+    assert a.target_actor_params == {}
+    want = b.actor_params  # the average starts at the initial actor
+    batches, keys = random_batches(env.obs_dim), jax.random.split(jax.random.key(8), 2)
+    for _ in range(3):  # three blocks: three actor steps
+        a, _ = jax.jit(plain.update_block)(a, batches, hparams, keys)
+        b, _ = jax.jit(averaging.update_block)(b, batches, hparams, keys)
+        want = average_variables(want, b.actor_params, 0.25)
+    for field in ("actor_params", "critic_params", "actor_opt_state", "updates"):
+        same = jax.tree.map(np.array_equal, getattr(a, field), getattr(b, field))
+        assert all(jax.tree.leaves(same)), field
+    for got, expected in zip(jax.tree.leaves(b.target_actor_params), jax.tree.leaves(want)):
+        np.testing.assert_allclose(got, expected, rtol=1e-6)
+    steps = jax.tree.leaves(b.target_actor_params["batch_stats"])
+    assert [x.dtype for x in steps if x.ndim == 0] == [jnp.int32, jnp.int32]
+    obs = jax.random.normal(jax.random.key(1), (16, env.obs_dim))
+    actor = RenormActor((32,), 1, -1.0, 1.0)
+    averaged = actor.apply(b.target_actor_params, obs, train=False)
+    np.testing.assert_allclose(averaging.greedy(b, obs), averaged, rtol=1e-6)
+    assert not np.allclose(averaging.greedy(b, obs), plain.greedy(a, obs))
+    # so an export holds the averaged actor's leaves, and only those
+    from types import SimpleNamespace
+
+    from jaxrl_hb.launch.policy import greedy_leaf_paths
+
+    spec = SimpleNamespace(obs_shape=(env.obs_dim,), obs_dtype=np.float32)
+    paths = greedy_leaf_paths(averaging, b, spec)
+    assert paths and all(p.startswith(".target_actor_params") for p in paths), paths
+
+
+def test_crossq_with_an_averaged_actor_finds_the_best_action():
+    env, agent, trainer = probe_trainer(
+        penalty=2.0, policy_delay=2, batch_renorm=True, actor_average_tau=0.05
+    )
+    state, metrics = _train(trainer, probe_hparams(), chunks=40)
+    obs = jax.random.normal(jax.random.key(1), (256, env.obs_dim))
+    action = agent.greedy(state.agent, obs)  # the averaged actor's
+    np.testing.assert_allclose(float(jnp.mean(action)), 0.5, atol=0.05)
+    np.testing.assert_allclose(float(metrics.agent["q_mean"]), 10.0, rtol=0.1)

@@ -13,6 +13,9 @@ actor): batch renormalisation in actor and critic and no target networks; the cr
 sees (s, a) and (s', a') in one joint pass, so both share its batch statistics, with
 the target half under a stop-gradient:
   y = r + gamma * (1 - terminated) * min_i sg(Q_i(s', clip(mu(s') + eps))).
+With `actor_average_tau` > 0 it also keeps a Polyak average of the actor (in the
+state's otherwise unused `target_actor_params`) that only greedy evaluation, videos and
+exports use: training, exploration and the targets stay on the actor itself.
 """
 
 import functools
@@ -55,6 +58,16 @@ def soft_update(target: PyTree, online: PyTree, tau: chex.Array) -> PyTree:
     return jax.tree.map(lambda t, o: tau * o + (1.0 - tau) * t, target, online)
 
 
+def average_variables(average: PyTree, online: PyTree, tau: float) -> PyTree:
+    """`soft_update` of the floating leaves of flax variables; the others (batch
+    renorm's int32 step counts) are taken from `online` as they are."""
+
+    def one(a, o):
+        return tau * o + (1.0 - tau) * a if jnp.issubdtype(o.dtype, jnp.floating) else o
+
+    return jax.tree.map(one, average, online)
+
+
 def ensemble_q(critic, critic_params, obs, action) -> chex.Array:
     """Q of every critic in the ensemble: [num_critics, batch]."""
     return jax.vmap(lambda p: critic.apply(p, obs, action))(critic_params)
@@ -82,13 +95,15 @@ class Learner(NamedTuple):
 
     init(key) -> DDPGState; policy(state, obs [..., obs_dim]) -> mu(s) [..., action_dim];
     critic_step(state, batch, hparams, key) -> (state, critic loss, Q_0 [batch]);
-    actor_step(state, obs [batch, obs_dim], hparams) -> (state, actor loss), targets moved.
+    actor_step(state, obs [batch, obs_dim], hparams) -> (state, actor loss), targets moved;
+    greedy(state, obs) -> the evaluated action [..., action_dim] (None: `policy`).
     """
 
     init: Callable
     policy: Callable
     critic_step: Callable
     actor_step: Callable
+    greedy: Callable | None = None
 
 
 def adam_step(grads, opt_state, params, lr, adam):
@@ -201,7 +216,16 @@ def crossq_actor_loss(params, actor, critic, stats, first_critic, obs):
 
 
 def make_crossq_learner(
-    actor, critic, obs_dim, action_dim, num_critics, low, high, adam, weight_norm=False
+    actor,
+    critic,
+    obs_dim,
+    action_dim,
+    num_critics,
+    low,
+    high,
+    adam,
+    weight_norm=False,
+    actor_average_tau=0.0,
 ):
     """The CrossQ-style variant: batch renorm, no target networks, one joint critic pass.
 
@@ -209,6 +233,9 @@ def make_crossq_learner(
     leaves [num_critics, ...]); the optimizers see "params" only; no targets are kept.
     weight_norm: after every step, the hidden layers' weights go back to unit norm per
     unit (`unit_norm_hidden_layers`), in both networks.
+    actor_average_tau > 0: target_actor_params is a Polyak average of the actor's
+    variables (parameters and batch statistics, `average_variables`), moved at this rate
+    on every actor step, and `greedy` acts with it; 0: no average is kept ({}).
     """
 
     def normalised(params, network):
@@ -225,7 +252,7 @@ def make_crossq_learner(
         return DDPGState(
             actor_params=actor_vars,
             critic_params=critic_vars,
-            target_actor_params={},
+            target_actor_params=actor_vars if actor_average_tau else {},
             target_critic_params={},
             actor_opt_state=adam.init(actor_vars["params"]),
             critic_opt_state=adam.init(critic_vars["params"]),
@@ -261,13 +288,20 @@ def make_crossq_learner(
         params, actor_opt_state = adam_step(
             grads, state.actor_opt_state, state.actor_params["params"], hparams.actor_lr, adam
         )
+        actor_vars = {"params": normalised(params, actor), "batch_stats": new_stats}
+        average = state.target_actor_params
+        if actor_average_tau:
+            average = average_variables(average, actor_vars, actor_average_tau)
         state = state.replace(
-            actor_params={"params": normalised(params, actor), "batch_stats": new_stats},
-            actor_opt_state=actor_opt_state,
+            actor_params=actor_vars, actor_opt_state=actor_opt_state, target_actor_params=average
         )
         return state, a_loss
 
-    return Learner(init, policy, critic_step, actor_step)
+    def averaged_policy(state: DDPGState, obs):
+        return actor.apply(state.target_actor_params, obs, train=False)
+
+    greedy = averaged_policy if actor_average_tau else policy
+    return Learner(init, policy, critic_step, actor_step, greedy)
 
 
 def _act(
@@ -346,13 +380,15 @@ def make_ddpg(
     batch_renorm_warmup: int = 100_000,
     adam_beta1: float = 0.9,
     weight_norm: bool = False,
+    actor_average_tau: float = 0.0,
 ) -> Agent:
     """Build DDPG's pure functions for the given (static) network shapes.
 
     policy_delay is static because it shapes the computation: `update_block` runs
     policy_delay critic steps and one actor step, so no actor gradient is thrown away.
     batch_renorm switches to the CrossQ-style learner (module docstring); weight_norm
-    (with it only) keeps its hidden layers' weights at unit norm per unit.
+    (with it only) keeps its hidden layers' weights at unit norm per unit, and
+    actor_average_tau (with it only) has greedy actions come from an averaged actor.
     """
     # Adam without its learning rate: the rate is applied from hparams inside the steps,
     # so it stays an array leaf that a sweep can vary instead of a constant in a closure.
@@ -362,7 +398,9 @@ def make_ddpg(
         renorm = dict(momentum=batch_renorm_momentum, warmup_steps=batch_renorm_warmup)
         actor = RenormActor(tuple(actor_hidden), action_dim, action_low, action_high, **renorm)
         critic = RenormCritic(tuple(critic_hidden), **renorm)
-        learner = make_crossq_learner(actor, critic, *shapes, weight_norm=weight_norm)
+        learner = make_crossq_learner(
+            actor, critic, *shapes, weight_norm=weight_norm, actor_average_tau=actor_average_tau
+        )
     else:
         actor = Actor(tuple(actor_hidden), action_dim, action_low, action_high)
         critic = Critic(tuple(critic_hidden), critic_layer_norm)
@@ -371,7 +409,7 @@ def make_ddpg(
     return Agent(
         init=lambda key, hparams: learner.init(key),
         act=functools.partial(_act, learner, (action_dim, action_low, action_high)),
-        greedy=learner.policy,
+        greedy=learner.greedy or learner.policy,
         update=functools.partial(_update, learner, policy_delay),
         update_block=functools.partial(_update_block, learner, policy_delay),
         block_size=policy_delay,

@@ -76,6 +76,13 @@ class DDPGSettings:
         "with --batch-renorm: after every step, the hidden layers' weights are scaled back "
         "to unit norm per unit (CrossQ+WN), which batch renorm makes the output invariant to",
     )
+    actor_average_tau: float = setting(
+        0.0,
+        "with --batch-renorm: greedy evaluation, videos and exports act with a Polyak "
+        "average of the actor, moved at this rate per actor step; training is unchanged "
+        "(0: the actor itself)",
+        check=in_range(0, 1),
+    )
     adam_beta1: float = setting(
         0.9, "Adam's first-moment decay (CrossQ: 0.5)", check=in_range(0, 1, high_open=True)
     )
@@ -171,6 +178,12 @@ def validate(config) -> None:
         reject(config, "physics", f"one of {sorted(offered)} for --env {config.env}")
     if config.weight_norm and not config.batch_renorm:
         reject(config, "weight_norm", "off without --batch-renorm (it relies on batch renorm)")
+    if config.actor_average_tau and not config.batch_renorm:
+        reject(
+            config,
+            "actor_average_tau",
+            "0 without --batch-renorm (TD3's target actor is already an average)",
+        )
     if config.batch_renorm and config.critic_layer_norm:
         reject(config, "critic_layer_norm", "off with --batch-renorm (it normalises the critic)")
     if config.update_ratio <= 0 or config.updates_per_step < 1:

@@ -84,6 +84,7 @@ def build_agent(config) -> Agent:
         batch_renorm_warmup=config.batch_renorm_warmup,
         adam_beta1=config.adam_beta1,
         weight_norm=config.weight_norm,
+        actor_average_tau=config.actor_average_tau,
     )
 
 

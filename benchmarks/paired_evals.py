@@ -1,0 +1,123 @@
+"""Two runs that trained the same agents, compared on their periodic greedy evaluations.
+
+A setting that changes only what is evaluated (`--actor-average-tau`: a Polyak-averaged
+actor) leaves the training bit for bit as it was, so a run with it and a run without it
+(same preset, seeds and code) train the same lanes. This checks that they did (every
+training record of every lane equal at every step both have), then prints the
+evaluations side by side per lane and the dip rule of the Hopper goals: how many
+evaluations after `--after` fall below `--fraction` of that lane's best.
+
+    python benchmarks/paired_evals.py benchmarks/results/learning_ddpg/default-300k \\
+        benchmarks/results/learning_ddpg/default-avg-300k
+"""
+
+import argparse
+import math
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from benchmarks.common import write_result  # noqa: E402
+from jaxrl_hb.store.metrics import read_metrics  # noqa: E402
+
+# What training alone decides: equal in both runs when they trained the same lanes.
+TRAINING_FIELDS = ("episodes", "episode_return", "episode_length", "updates", "critic_loss")
+
+
+def by_lane(records: list[dict]) -> dict[int, dict[int, dict]]:
+    """{lane: {env_step: record}} of a run's chunk records (lane 0 where none is named)."""
+    lanes: dict[int, dict[int, dict]] = {}
+    for record in records:
+        lanes.setdefault(record.get("lane", 0), {})[record["env_step"]] = record
+    return lanes
+
+
+def same_value(a, b) -> bool:
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return a == b
+
+
+def first_training_difference(a: dict, b: dict) -> tuple[int, int, str] | None:
+    """(lane, env step, field) of the first training record where the runs differ, over
+    the lanes and steps both have; None when every one is equal."""
+    for lane in sorted(set(a) & set(b)):
+        for step in sorted(set(a[lane]) & set(b[lane])):
+            for field in TRAINING_FIELDS:
+                if not same_value(a[lane][step].get(field), b[lane][step].get(field)):
+                    return lane, step, field
+    return None
+
+
+def evaluations(lane: dict[int, dict]) -> dict[int, float]:
+    """{env_step: eval_return} of one lane's records that carry an evaluation."""
+    return {
+        s: r["eval_return"] for s, r in sorted(lane.items()) if r.get("eval_return") is not None
+    }
+
+
+def dips(evals: dict[int, float], after: int, fraction: float) -> list[int]:
+    """The steps after `after` whose evaluation is below `fraction` of the lane's best
+    evaluation (of the whole run)."""
+    best = max(evals.values(), default=-math.inf)
+    return [
+        step for step, value in sorted(evals.items()) if step > after and value < fraction * best
+    ]
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("run_a", help="run directory (the reference)")
+    parser.add_argument("run_b", help="run directory (the variant)")
+    parser.add_argument("--after", type=int, default=150_000, help="dip rule: env steps after")
+    parser.add_argument("--fraction", type=float, default=0.6, help="dip rule: of the best")
+    parser.add_argument("--name", default="paired_evals", help="results/<name>.json")
+    args = parser.parse_args(argv)
+    runs = {}
+    for label, path in (("a", args.run_a), ("b", args.run_b)):
+        metrics = os.path.join(path, "metrics.jsonl")
+        if not (os.path.isfile(metrics) or os.path.isfile(metrics + ".gz")):
+            parser.error(f"{path} holds no metrics.jsonl")
+        runs[label] = by_lane(read_metrics(metrics))
+    a, b = runs["a"], runs["b"]
+    differ = first_training_difference(a, b)
+    if differ is not None:
+        lane, step, field = differ
+        print(f"the runs trained different agents: lane {lane}, env step {step:,}, {field}")
+        return 1
+    shared = sorted(set(a) & set(b))
+    steps = {lane: sorted(set(evaluations(a[lane])) & set(evaluations(b[lane]))) for lane in shared}
+    last = min(max(s, default=0) for s in steps.values())
+    print(f"training records equal in every lane {shared} to env step {last:,}")
+    print(f"a: {args.run_a}\nb: {args.run_b}")
+    header = " | ".join(f"lane {lane} a, b" for lane in shared)
+    print(f"| env steps | {header} | mean a | mean b |")
+    rows = []
+    for step in sorted(set.intersection(*(set(s) for s in steps.values()))):
+        pairs = [(evaluations(a[lane])[step], evaluations(b[lane])[step]) for lane in shared]
+        mean_a = sum(p[0] for p in pairs) / len(pairs)
+        mean_b = sum(p[1] for p in pairs) / len(pairs)
+        rows.append({"env_step": step, "a": [p[0] for p in pairs], "b": [p[1] for p in pairs]})
+        cells = " | ".join(f"{x:.0f}, {y:.0f}" for x, y in pairs)
+        print(f"| {step:,} | {cells} | {mean_a:.0f} | {mean_b:.0f} |")
+    summary = {}
+    for label, run in (("a", a), ("b", b)):
+        low = {lane: dips(evaluations(run[lane]), args.after, args.fraction) for lane in shared}
+        late = [v for lane in shared for s, v in evaluations(run[lane]).items() if s > args.after]
+        summary[label] = {
+            "dips": {str(lane): steps for lane, steps in low.items()},
+            "mean_after": sum(late) / len(late) if late else None,
+        }
+        count = sum(len(s) for s in low.values())
+        mean = f"{summary[label]['mean_after']:.0f}" if late else "none"
+        print(
+            f"{label}: {count} evaluations after {args.after:,} below {args.fraction:.0%} of "
+            f"their lane's best ({low}); mean of the evaluations after it: {mean}"
+        )
+    write_result(args.name, {"runs": [args.run_a, args.run_b], "rows": rows, **summary})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

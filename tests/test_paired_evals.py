@@ -1,0 +1,53 @@
+"""benchmarks/paired_evals.py: two runs of the same training, their evaluations paired."""
+
+import json
+
+import pytest
+
+from benchmarks import common, paired_evals
+
+
+def write_run(path, evals: dict[int, list[float]], loss=1.0):
+    """A run directory with one record per lane per step: equal training fields (but
+    `loss`), the given eval_return per lane."""
+    path.mkdir()
+    with open(path / "metrics.jsonl", "w") as f:
+        for step, values in evals.items():
+            for lane, value in enumerate(values):
+                record = dict(env_step=step, lane=lane, episodes=3, episode_return=10.0 * lane)
+                record.update(episode_length=100.0, updates=step, critic_loss=loss)
+                f.write(json.dumps({**record, "eval_return": value}) + "\n")
+    return str(path)
+
+
+EVALS_A = {100: [1000.0, 900.0], 200: [3000.0, 1000.0], 300: [1500.0, 1000.0]}
+EVALS_B = {100: [1100.0, 950.0], 200: [2900.0, 1000.0], 300: [2800.0, 990.0]}
+
+
+def test_dips_are_below_the_fraction_of_the_lanes_best_after_the_step():
+    evals = {100: 1000.0, 200: 3000.0, 300: 1500.0, 400: 1900.0}
+    assert paired_evals.dips(evals, after=150, fraction=0.6) == [300]
+    assert paired_evals.dips(evals, after=350, fraction=0.6) == []
+    assert paired_evals.dips(evals, after=0, fraction=0.7) == [100, 300, 400]
+
+
+def test_paired_runs_print_side_by_side_and_count_dips(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(common, "RESULTS_DIR", str(tmp_path / "results"))
+    a = write_run(tmp_path / "a", EVALS_A)
+    b = write_run(tmp_path / "b", EVALS_B)
+    assert paired_evals.main([a, b, "--after", "150", "--name", "t"]) == 0
+    out = capsys.readouterr().out
+    assert "training records equal in every lane [0, 1] to env step 300" in out
+    assert "| 300 | 1500, 2800 | 1000, 990 | 1250 | 1895 |" in out
+    assert "a: 1 evaluations after 150 below 60%" in out  # lane 0 at 300: 1500 < 1800
+    assert "b: 0 evaluations after 150" in out
+    result = json.loads((tmp_path / "results" / "t.json").read_text())
+    assert result["a"]["dips"] == {"0": [300], "1": []}
+    assert result["b"]["mean_after"] == pytest.approx((2900 + 1000 + 2800 + 990) / 4)
+
+
+def test_runs_that_trained_differently_are_not_paired(tmp_path, capsys):
+    a = write_run(tmp_path / "a", EVALS_A)
+    b = write_run(tmp_path / "b", EVALS_B, loss=2.0)
+    assert paired_evals.main([a, b]) == 1
+    assert "trained different agents: lane 0, env step 100, critic_loss" in capsys.readouterr().out

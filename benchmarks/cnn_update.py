@@ -83,7 +83,17 @@ def main():
     parser.add_argument(
         "--compute-dtypes", default="", help="with --presets: each preset in these dtypes"
     )
+    parser.add_argument(
+        "--reset-every",
+        type=int,
+        default=0,
+        help="compare the default preset's update with --reset-every this (and 0) at "
+        "each --lanes count, unrolled and vmapped",
+    )
     args = parser.parse_args()
+    if args.reset_every:
+        counts = [int(n) for n in args.lanes.split(",")]
+        return compare_resets(counts, args.reset_every, args.repeats, args.calls)
     if args.presets and args.compute_dtypes:
         dtypes = args.compute_dtypes.split(",")
         return compare_dtypes(args.presets.split(","), dtypes, args.repeats, args.calls)
@@ -150,6 +160,36 @@ def compare_dtypes(presets: list, dtypes: list, repeats: int, per_repeat: int):
         {
             "median_ms": {f"{p} {d}": ms for (p, d), ms in medians.items()},
             "seconds": {f"{p} {d}": t for (p, d), t in seconds.items()},
+        },
+    )
+
+
+def compare_resets(counts: list, every: int, repeats: int, per_repeat: int):
+    """The default preset's update without and with head resets every `every` updates,
+    interleaved, per lane count and lane mapping: a reset is a `lax.cond` on the update
+    count, which a lane vmap turns into a select that draws fresh layers every update."""
+    cases = {}
+    for count in counts:
+        for mapping in ("unroll", "vmap") if count > 1 else ("unroll",):
+            for reset in (0, every):
+                cases[(count, mapping, reset)] = build(
+                    count, mapping == "unroll", reset_every=reset
+                )
+    seconds = time_calls(cases, repeats, per_repeat)
+    medians = {case: 1000 * float(np.median(t)) for case, t in seconds.items()}
+    print(
+        f"\n{'lanes':>5s} {'mapping':>8s} {'ms, no resets':>14s} {'ms, resets':>11s} {'cost':>6s}"
+    )
+    for count, mapping, reset in medians:
+        if reset:
+            base, ms = medians[(count, mapping, 0)], medians[(count, mapping, reset)]
+            print(f"{count:5d} {mapping:>8s} {base:14.1f} {ms:11.1f} {ms / base:5.2f}x")
+    write_result(
+        "cnn_update_resets",
+        {
+            "median_ms": {
+                f"{c} lanes, {m}, reset_every={r}": ms for (c, m, r), ms in medians.items()
+            }
         },
     )
 

@@ -135,7 +135,10 @@ def make_dqn(
     the update's key (folded with RESET_STREAM) and Adam's state restarts: a full
     restart, since Adam's one step count cannot restart for some layers alone and fresh
     moments under an old count would make the first steps ~3x too large. The target is
-    left to its own schedule. 0: never.
+    left to its own schedule. 0: never. The reset is a `lax.cond` on the update count:
+    on CPU it costs 1.02x per update for one lane and 1.10x for two unrolled lanes; a
+    lane vmap turns it into a select that draws fresh layers on every update, 1.3-1.4x
+    there (`benchmarks/cnn_update.py --reset-every`).
     """
 
     def init(key: chex.PRNGKey, hparams: HParams) -> DQNState:

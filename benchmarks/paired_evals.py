@@ -88,7 +88,7 @@ def main(argv=None) -> int:
         return 1
     shared = sorted(set(a) & set(b))
     steps = {lane: sorted(set(evaluations(a[lane])) & set(evaluations(b[lane]))) for lane in shared}
-    last = min(max(s, default=0) for s in steps.values())
+    last = min(max(set(a[lane]) & set(b[lane]), default=0) for lane in shared)
     print(f"training records equal in every lane {shared} to env step {last:,}")
     print(f"a: {args.run_a}\nb: {args.run_b}")
     header = " | ".join(f"lane {lane} a, b" for lane in shared)

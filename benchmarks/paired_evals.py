@@ -101,10 +101,16 @@ def main(argv=None) -> int:
         rows.append({"env_step": step, "a": [p[0] for p in pairs], "b": [p[1] for p in pairs]})
         cells = " | ".join(f"{x:.0f}, {y:.0f}" for x, y in pairs)
         print(f"| {step:,} | {cells} | {mean_a:.0f} | {mean_b:.0f} |")
+    # Both runs read at the same steps only: a run that went on longer is cut to the other.
+    paired = {row["env_step"] for row in rows}
     summary = {}
     for label, run in (("a", a), ("b", b)):
-        low = {lane: dips(evaluations(run[lane]), args.after, args.fraction) for lane in shared}
-        late = [v for lane in shared for s, v in evaluations(run[lane]).items() if s > args.after]
+        evals = {
+            lane: {s: v for s, v in evaluations(run[lane]).items() if s in paired}
+            for lane in shared
+        }
+        low = {lane: dips(evals[lane], args.after, args.fraction) for lane in shared}
+        late = [v for lane in shared for s, v in evals[lane].items() if s > args.after]
         summary[label] = {
             "dips": {str(lane): steps for lane, steps in low.items()},
             "mean_after": sum(late) / len(late) if late else None,
@@ -113,7 +119,8 @@ def main(argv=None) -> int:
         mean = f"{summary[label]['mean_after']:.0f}" if late else "none"
         print(
             f"{label}: {count} evaluations after {args.after:,} below {args.fraction:.0%} of "
-            f"their lane's best ({low}); mean of the evaluations after it: {mean}"
+            f"their lane's best ({low}); mean of the evaluations after it: {mean} "
+            f"(the steps both runs evaluated)"
         )
     write_result(args.name, {"runs": [args.run_a, args.run_b], "rows": rows, **summary})
     return 0

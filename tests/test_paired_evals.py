@@ -20,7 +20,8 @@ def write_run(path, evals: dict[int, list[float]], loss=1.0):
     return str(path)
 
 
-EVALS_A = {100: [1000.0, 900.0], 200: [3000.0, 1000.0], 300: [1500.0, 1000.0]}
+# a went on to 400, where lane 0 dips again: read only at the steps both evaluated
+EVALS_A = {100: [1000.0, 900.0], 200: [3000.0, 1000.0], 300: [1500.0, 1000.0], 400: [9.0, 1.0]}
 EVALS_B = {100: [1100.0, 950.0], 200: [2900.0, 1000.0], 300: [2800.0, 990.0]}
 
 

@@ -304,7 +304,6 @@ def test_averaged_actor_is_evaluated_and_leaves_training_unchanged():
     """actor_average_tau: the state's target_actor_params follow the actor by Polyak
     averaging on each actor step (batch renorm's int step counts copied), greedy acts
     with them, and everything the training reads is bit for bit the plain learner's."""
-    from jaxrl_hb.algos.ddpg.agent import average_variables
     from jaxrl_hb.algos.ddpg.networks import RenormActor
 
     env, plain, _ = probe_trainer(num_critics=2, policy_delay=2, batch_renorm=True)
@@ -320,7 +319,7 @@ def test_averaged_actor_is_evaluated_and_leaves_training_unchanged():
     for _ in range(3):  # three blocks: three actor steps
         a, _ = jax.jit(plain.update_block)(a, batches, hparams, keys)
         b, _ = jax.jit(averaging.update_block)(b, batches, hparams, keys)
-        want = average_variables(want, b.actor_params, 0.25)
+        want = soft_update(want, b.actor_params, 0.25)
     for field in ("actor_params", "critic_params", "actor_opt_state", "updates"):
         same = jax.tree.map(np.array_equal, getattr(a, field), getattr(b, field))
         assert all(jax.tree.leaves(same)), field

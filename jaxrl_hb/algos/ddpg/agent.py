@@ -54,18 +54,13 @@ class DDPGState:
 
 
 def soft_update(target: PyTree, online: PyTree, tau: chex.Array) -> PyTree:
-    """Polyak averaging: target <- tau * online + (1 - tau) * target."""
-    return jax.tree.map(lambda t, o: tau * o + (1.0 - tau) * t, target, online)
+    """Polyak averaging: target <- tau * online + (1 - tau) * target, leaf by leaf; a
+    leaf that is not floating (batch renorm's int32 step counts) is taken from `online`."""
 
+    def one(t, o):
+        return tau * o + (1.0 - tau) * t if jnp.issubdtype(o.dtype, jnp.floating) else o
 
-def average_variables(average: PyTree, online: PyTree, tau: float) -> PyTree:
-    """`soft_update` of the floating leaves of flax variables; the others (batch
-    renorm's int32 step counts) are taken from `online` as they are."""
-
-    def one(a, o):
-        return tau * o + (1.0 - tau) * a if jnp.issubdtype(o.dtype, jnp.floating) else o
-
-    return jax.tree.map(one, average, online)
+    return jax.tree.map(one, target, online)
 
 
 def ensemble_q(critic, critic_params, obs, action) -> chex.Array:
@@ -96,14 +91,14 @@ class Learner(NamedTuple):
     init(key) -> DDPGState; policy(state, obs [..., obs_dim]) -> mu(s) [..., action_dim];
     critic_step(state, batch, hparams, key) -> (state, critic loss, Q_0 [batch]);
     actor_step(state, obs [batch, obs_dim], hparams) -> (state, actor loss), targets moved;
-    greedy(state, obs) -> the evaluated action [..., action_dim] (None: `policy`).
+    greedy(state, obs) -> the evaluated action [..., action_dim].
     """
 
     init: Callable
     policy: Callable
     critic_step: Callable
     actor_step: Callable
-    greedy: Callable | None = None
+    greedy: Callable
 
 
 def adam_step(grads, opt_state, params, lr, adam):
@@ -185,7 +180,7 @@ def make_td3_learner(actor, critic, obs_dim, action_dim, num_critics, low, high,
         )
         return state, a_loss
 
-    return Learner(init, policy, critic_step, actor_step)
+    return Learner(init, policy, critic_step, actor_step, greedy=policy)
 
 
 def crossq_critic_loss(params, critic, stats, joint_obs, joint_action, batch, hparams):
@@ -234,7 +229,7 @@ def make_crossq_learner(
     weight_norm: after every step, the hidden layers' weights go back to unit norm per
     unit (`unit_norm_hidden_layers`), in both networks.
     actor_average_tau > 0: target_actor_params is a Polyak average of the actor's
-    variables (parameters and batch statistics, `average_variables`), moved at this rate
+    variables (parameters and batch statistics, `soft_update`), moved at this rate
     on every actor step, and `greedy` acts with it; 0: no average is kept ({}).
     """
 
@@ -291,7 +286,7 @@ def make_crossq_learner(
         actor_vars = {"params": normalised(params, actor), "batch_stats": new_stats}
         average = state.target_actor_params
         if actor_average_tau:
-            average = average_variables(average, actor_vars, actor_average_tau)
+            average = soft_update(average, actor_vars, actor_average_tau)
         state = state.replace(
             actor_params=actor_vars, actor_opt_state=actor_opt_state, target_actor_params=average
         )
@@ -409,7 +404,7 @@ def make_ddpg(
     return Agent(
         init=lambda key, hparams: learner.init(key),
         act=functools.partial(_act, learner, (action_dim, action_low, action_high)),
-        greedy=learner.greedy or learner.policy,
+        greedy=learner.greedy,
         update=functools.partial(_update, learner, policy_delay),
         update_block=functools.partial(_update_block, learner, policy_delay),
         block_size=policy_delay,

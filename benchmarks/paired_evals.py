@@ -87,15 +87,18 @@ def main(argv=None) -> int:
         print(f"the runs trained different agents: lane {lane}, env step {step:,}, {field}")
         return 1
     shared = sorted(set(a) & set(b))
-    steps = {lane: sorted(set(evaluations(a[lane])) & set(evaluations(b[lane]))) for lane in shared}
+    evals = {
+        label: {lane: evaluations(run[lane]) for lane in shared} for label, run in runs.items()
+    }
+    steps = {lane: set(evals["a"][lane]) & set(evals["b"][lane]) for lane in shared}
     last = min(max(set(a[lane]) & set(b[lane]), default=0) for lane in shared)
     print(f"training records equal in every lane {shared} to env step {last:,}")
     print(f"a: {args.run_a}\nb: {args.run_b}")
     header = " | ".join(f"lane {lane} a, b" for lane in shared)
     print(f"| env steps | {header} | mean a | mean b |")
     rows = []
-    for step in sorted(set.intersection(*(set(s) for s in steps.values()))):
-        pairs = [(evaluations(a[lane])[step], evaluations(b[lane])[step]) for lane in shared]
+    for step in sorted(set.intersection(*steps.values())):
+        pairs = [(evals["a"][lane][step], evals["b"][lane][step]) for lane in shared]
         mean_a = sum(p[0] for p in pairs) / len(pairs)
         mean_b = sum(p[1] for p in pairs) / len(pairs)
         rows.append({"env_step": step, "a": [p[0] for p in pairs], "b": [p[1] for p in pairs]})
@@ -104,13 +107,12 @@ def main(argv=None) -> int:
     # Both runs read at the same steps only: a run that went on longer is cut to the other.
     paired = {row["env_step"] for row in rows}
     summary = {}
-    for label, run in (("a", a), ("b", b)):
-        evals = {
-            lane: {s: v for s, v in evaluations(run[lane]).items() if s in paired}
-            for lane in shared
+    for label in ("a", "b"):
+        read = {
+            lane: {s: v for s, v in evals[label][lane].items() if s in paired} for lane in shared
         }
-        low = {lane: dips(evals[lane], args.after, args.fraction) for lane in shared}
-        late = [v for lane in shared for s, v in evals[lane].items() if s > args.after]
+        low = {lane: dips(read[lane], args.after, args.fraction) for lane in shared}
+        late = [v for lane in shared for s, v in read[lane].items() if s > args.after]
         summary[label] = {
             "dips": {str(lane): steps for lane, steps in low.items()},
             "mean_after": sum(late) / len(late) if late else None,

@@ -120,8 +120,9 @@ def main(argv=None) -> int:
         count = sum(len(s) for s in low.values())
         mean = f"{summary[label]['mean_after']:.0f}" if late else "none"
         print(
-            f"{label}: {count} evaluations after {args.after:,} below {args.fraction:.0%} of "
-            f"their lane's best ({low}); mean of the evaluations after it: {mean} "
+            f"{label}: {count} evaluation{'' if count == 1 else 's'} after {args.after:,} below "
+            f"{args.fraction:.0%} of its lane's best ({low}); mean of the evaluations after "
+            f"it: {mean} "
             f"(the steps both runs evaluated)"
         )
     write_result(args.name, {"runs": [args.run_a, args.run_b], "rows": rows, **summary})

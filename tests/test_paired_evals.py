@@ -40,7 +40,7 @@ def test_paired_runs_print_side_by_side_and_count_dips(tmp_path, monkeypatch, ca
     out = capsys.readouterr().out
     assert "training records equal in every lane [0, 1] to env step 300" in out
     assert "| 300 | 1500, 2800 | 1000, 990 | 1250 | 1895 |" in out
-    assert "a: 1 evaluations after 150 below 60%" in out  # lane 0 at 300: 1500 < 1800
+    assert "a: 1 evaluation after 150 below 60%" in out  # lane 0 at 300: 1500 < 1800
     assert "b: 0 evaluations after 150" in out
     result = json.loads((tmp_path / "results" / "t.json").read_text())
     assert result["a"]["dips"] == {"0": [300], "1": []}

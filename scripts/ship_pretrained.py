@@ -12,13 +12,14 @@ preset, steps, seed, the return the run measured on its own env (the manifest's
 `measured_return`), the native return and their ratio, and the command that trained it.
 """
 
-import argparse
 import glob
 import json
 import os
 import shlex
 import subprocess
 import sys
+
+from jaxrl_hb.core.errors import OneLineParser
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PRETRAINED = os.path.join(ROOT, "pretrained")
@@ -35,7 +36,7 @@ def ship_lane(run_dir, name, lane, seed, step, episodes, film, float16=False) ->
     out = os.path.join(PRETRAINED, f"{name}-seed{seed}")
     export = [sys.executable, "-m", "jaxrl_hb.export", run_dir, out, "--lane", str(lane)]
     export += ["--step", str(step)] if step is not None else []
-    run(export + (["--float16"] if float16 else []))
+    run(export + ["--force"] + (["--float16"] if float16 else []))
     play = [sys.executable, "-m", "jaxrl_hb.evaluate", out, "--native"]
     run(play + ["--episodes", str(episodes)] + ([] if film else ["--no-video"]))
     return out
@@ -120,7 +121,7 @@ def write_table() -> None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("run_dir", nargs="?")
     parser.add_argument("name", nargs="?", help="folder prefix, e.g. hopper-default-300k")
     parser.add_argument("--step", type=int)

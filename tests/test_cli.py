@@ -13,7 +13,7 @@ from jaxrl_hb.launch.cli import build_parser
 from jaxrl_hb.launch.train import main
 from jaxrl_hb.store.video import read_mp4
 
-from helpers import TINY, TINY_HOPPER, tensorboard_scalars
+from helpers import TINY, TINY_HOPPER, run_cli, tensorboard_scalars
 
 # Runs the CLI end to end (subprocesses or whole runs): `-m "not slow"` skips it.
 pytestmark = pytest.mark.slow
@@ -165,6 +165,16 @@ BAD_INPUTS = [
     (["--no-such-flag"], "unrecognized arguments: --no-such-flag"),
     (["--memory-size", "1000000000"], "memory-size=1000000000: the run needs 97.8 GiB"),
     (["--video-every", "-1"], "video-every=-1 is invalid"),
+    # inf and nan pass every bound check; integers beyond int32 overflow inside the program
+    (["--update-ratio", "inf"], "update-ratio=inf is invalid: must be a finite number"),
+    (["--actor-lr", "nan"], "actor-lr=nan is invalid: must be a finite number"),
+    (["--gamma", "0.9,inf"], "gamma=inf is invalid: must be a finite number"),
+    (["--algo", "dqn", "--lr", "inf"], "lr=inf is invalid: must be a finite number"),
+    (["--seed", "9223372036854775808"], "seed=9223372036854775808 is invalid: must be an integer"),
+    (["--batch-renorm-warmup", "100000000000"], "batch-renorm-warmup=100000000000 is invalid"),
+    (["--algo", "dqn", "--reset-every", "100000000000"], "reset-every=100000000000 is invalid"),
+    (["--seed", "2147483647", "--seeds", "2"], "seed=2147483648 is invalid"),  # its 2nd lane
+    (["--env", ""], "env='' is invalid: it is empty"),
 ]
 
 
@@ -180,6 +190,29 @@ def test_bad_input_is_one_line_naming_the_field(argv, message, tmp_path, capsys)
     assert len(err.splitlines()) == 1, err
     assert err.startswith("error: ") and message in err, err
     assert not out.exists()  # refused before anything was created
+
+
+def test_resuming_to_fewer_steps_than_the_checkpoint_is_refused(ddpg_run, tmp_path, capsys):
+    out, _, _ = ddpg_run
+    copy = tmp_path / "run"
+    shutil.copytree(out, copy)
+    before = {name: (copy / name).read_bytes() for name in ("config.json", "eval.json")}
+    assert main(["--resume", str(copy), "--total-steps", "50"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (
+        f"error: total-steps=50 is invalid: must be >= 100, the env step of {copy}'s latest "
+        "checkpoint"
+    )
+    assert {name: (copy / name).read_bytes() for name in before} == before
+
+
+def test_distributed_without_a_cluster_is_one_line(tmp_path):
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_COORDINATOR", "SLURM"))}
+    proc = run_cli("--distributed", "--env", "probe", "--out", str(tmp_path / "d"), env=env)
+    err = proc.stderr.strip()
+    assert proc.returncode == 2 and len(err.splitlines()) == 1, err
+    assert err.startswith("error: distributed: no other processes to join"), err
+    assert not (tmp_path / "d").exists()
 
 
 def test_existing_directory_that_is_not_a_run_is_refused(tmp_path, capsys):
@@ -266,6 +299,8 @@ def _corrupt_copy(out, tmp_path):
         ("lane", "video-lane=3 is not a lane"),
         ("episodes", "episodes=0 must be >= 1"),
         ("corrupt", "checkpoint 100 cannot be read"),
+        ("lane-without-native", "--lane is for --native play"),
+        ("seed", "seed=-1 is invalid: must be in [0, 2147483647]"),
     ],
 )
 def test_evaluate_bad_input_is_one_line(case, message, ddpg_run, tmp_path, capsys):
@@ -275,6 +310,8 @@ def test_evaluate_bad_input_is_one_line(case, message, ddpg_run, tmp_path, capsy
         "step": [str(out), "--step", "7"],
         "lane": [str(out), "--video-lane", "3"],
         "episodes": [str(out), "--episodes", "0"],
+        "lane-without-native": [str(out), "--lane", "0"],
+        "seed": [str(out), "--native", "--seed", "-1"],
     }.get(case)
     if case == "no-checkpoint":
         (tmp_path / "fresh").mkdir()

@@ -153,6 +153,33 @@ def test_bad_input_gets_one_line(ddpg_run, tmp_path, capsys):
     assert capsys.readouterr().err.startswith("error: policy=")
 
 
+def test_export_refuses_a_bad_out_before_reading_the_checkpoint(
+    ddpg_run, tmp_path, monkeypatch, capsys
+):
+    out, _, _ = ddpg_run
+    assert export.main([str(out), str(tmp_path / "pol")]) == 0
+    kept = (tmp_path / "pol" / "policy.msgpack").read_bytes()
+    (tmp_path / "a-file").write_text("")
+
+    def no_read(source):
+        raise AssertionError("the checkpoint was read")
+
+    monkeypatch.setattr(policy, "load_from_run", no_read)
+    capsys.readouterr()
+    for target, message in [
+        (tmp_path / "pol", "already holds a policy: pass --force to replace it"),
+        (tmp_path / "a-file" / "sub", "cannot be created: "),
+        (tmp_path / "a-file", "is a file"),
+    ]:
+        assert export.main([str(out), str(target)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and err.startswith("error: out=") and message in err, err
+    assert (tmp_path / "pol" / "policy.msgpack").read_bytes() == kept
+    monkeypatch.undo()
+    assert export.main([str(out), str(tmp_path / "pol"), "--force", "--float16"]) == 0
+    assert (tmp_path / "pol" / "policy.msgpack").read_bytes() != kept
+
+
 def test_a_truncated_or_altered_policy_file_gets_one_line(ddpg_run, tmp_path):
     out, _, _ = ddpg_run
     assert export.main([str(out), str(tmp_path / "pol")]) == 0

@@ -14,7 +14,6 @@ Written into the run directory:
     python -m jaxrl_hb.aggregate RUN_DIR   # prints the summary table and the written paths
 """
 
-import argparse
 import csv
 import json
 import math
@@ -25,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from jaxrl_hb.analysis.plots import plt, series
-from jaxrl_hb.core.errors import ConfigError
+from jaxrl_hb.core.errors import EXIT_BAD_INPUT, ConfigError, OneLineParser
 from jaxrl_hb.store import rundir
 from jaxrl_hb.store.metrics import (
     PLOTTED_METRICS,
@@ -49,7 +48,6 @@ CONFIDENCE = 0.95
 MAX_POINTS = 100
 # A lane without any greedy evaluation is scored by its last 10% of training episodes.
 FINAL_FRACTION = 0.1
-EXIT_BAD_INPUT = 2  # as jaxrl_hb.launch.train: bad input, reported in one line
 
 
 @dataclass(frozen=True)
@@ -457,7 +455,7 @@ def aggregate_run(run_dir: str) -> dict:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="python -m jaxrl_hb.aggregate",
         description="Aggregate a run's lanes per swept value: mean and 95% bootstrap CI "
         "across seeds (plots/aggregate_*.png) and a summary.csv of final returns.",

@@ -13,6 +13,7 @@ can import it without importing each other.
 
 import dataclasses
 import functools
+import math
 from collections.abc import Callable
 from typing import NamedTuple
 
@@ -97,11 +98,31 @@ def reject(config, name: str, allowed: str):
     raise ConfigError(f"{flag(name)}={getattr(config, name)!r} is invalid: must be {allowed}")
 
 
+# Every integer setting becomes an int32 leaf or shape inside the jitted program.
+INT_LIMIT = 2**31 - 1
+
+
+def representable(value) -> str | None:
+    """What a float or integer setting must be to reach the program intact, where `value`
+    is not: a finite float (inf and nan pass every `>` check and then break the run), an
+    integer of int32's range. None where it is fine."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return "a finite number"
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > INT_LIMIT:
+        return f"an integer of at most {INT_LIMIT:,} in size"
+    return None
+
+
 def check_fields(config) -> None:
-    """Run every field's own check, in declaration order; reject the first that fails."""
+    """Run every field's own check, in declaration order, after the check that its value
+    is representable at all; reject the first that fails."""
     for f in dataclasses.fields(config):
+        value = getattr(config, f.name)
+        allowed = representable(value)
+        if allowed is not None:
+            reject(config, f.name, allowed)
         check = f.metadata.get("check")
-        if check is not None and not check.test(getattr(config, f.name)):
+        if check is not None and not check.test(value):
             reject(config, f.name, check.allowed)
 
 

@@ -6,8 +6,8 @@ Parse errors print one line (`error: ...`) and exit 2.
 """
 
 import argparse
-import sys
 
+from jaxrl_hb.core.errors import OneLineParser
 from jaxrl_hb.core.fields import help_text as field_help
 from jaxrl_hb.launch.config import (
     ALGO_NAMES,
@@ -21,12 +21,6 @@ from jaxrl_hb.launch.config import (
     foreign_fields,
     from_preset,
 )
-
-
-class OneLineParser(argparse.ArgumentParser):
-    def error(self, message):
-        print(f"error: {message}", file=sys.stderr)
-        sys.exit(2)
 
 
 def _widths(text: str) -> tuple:
@@ -139,6 +133,9 @@ def _parse(args: dict) -> tuple[RunConfig | None, str | None, dict]:
     for name, value in overrides.items():
         if name in SWEEPABLE and len(value) == 0:
             raise ConfigError(f"{flag(name)} was given no value")
+    for name, value in overrides.items():
+        if isinstance(value, str) and not value.strip():  # e.g. --env "" from an unset variable
+            raise ConfigError(f"{flag(name)}={value!r} is invalid: it is empty")
     if preset is not None and not preset.strip():
         raise ConfigError(f"preset={preset!r} is invalid: name a preset (e.g. default, paper)")
     if resume is not None:

@@ -20,15 +20,25 @@ def start() -> None:
     """Join the multi-process run (call before any other JAX use)."""
     import jax
 
+    from jaxrl_hb.launch.config import ConfigError
+
     # CPU hosts exchange data through gloo: JAX's default today, pinned so that the
     # all-gathers work whatever a later version defaults to.
     jax.config.update("jax_cpu_collectives_implementation", "gloo")
-    counts = {
-        name: int(os.environ[var])
-        for name, var in (("num_processes", "JAX_NUM_PROCESSES"), ("process_id", "JAX_PROCESS_ID"))
-        if var in os.environ
-    }
-    jax.distributed.initialize(**counts)
+    counts = {}
+    for name, var in (("num_processes", "JAX_NUM_PROCESSES"), ("process_id", "JAX_PROCESS_ID")):
+        if var in os.environ:
+            if not os.environ[var].isdigit():
+                raise ConfigError(f"distributed: {var}={os.environ[var]!r} is not an integer")
+            counts[name] = int(os.environ[var])
+    try:
+        jax.distributed.initialize(**counts)
+    except ValueError as err:  # no cluster found: JAX names what it missed
+        raise ConfigError(
+            f"distributed: no other processes to join ({str(err).splitlines()[0]}); "
+            "on a machine without SLURM, Open MPI or Kubernetes set "
+            "JAX_COORDINATOR_ADDRESS=host:port, JAX_NUM_PROCESSES and JAX_PROCESS_ID"
+        ) from None
     # Arrays made without a device (env constants, the MJX model) go to this host's own
     # device; the default would be global device 0, which only process 0 can address.
     jax.config.update("jax_default_device", jax.local_devices()[0])

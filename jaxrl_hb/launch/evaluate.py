@@ -12,19 +12,18 @@ instead (`launch/native.py`): results go to RUN_DIR/evaluations/native_step_<N>_
 POLICY/native/) as eval.json and episode0.mp4.
 """
 
-import argparse
 import dataclasses
 import os
 import sys
 
+from jaxrl_hb.core.errors import EXIT_BAD_INPUT, OneLineParser
 from jaxrl_hb.launch.config import ConfigError, RunConfig, load_run_config, validate, validate_sweep
 
-EXIT_BAD_INPUT = 2
 EVALUATIONS_DIR = "evaluations"
 
 
 def parse_args(argv):
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="python -m jaxrl_hb.evaluate",
         description="Evaluate a run's checkpoint greedily and record a video.",
     )
@@ -42,9 +41,23 @@ def parse_args(argv):
         action="store_true",
         help="play in gymnasium's own env (Hopper-v5 on MuJoCo, ALE/Breakout-v5)",
     )
-    parser.add_argument("--lane", type=int, default=0, help="--native: the lane to play")
-    parser.add_argument("--seed", type=int, default=0, help="--native: first episode's seed")
-    return parser.parse_args(argv)
+    parser.add_argument("--lane", type=int, help="--native: the lane to play (default 0)")
+    parser.add_argument(
+        "--seed", type=int, help="--native: first episode's seed (default 0; episode i: seed + i)"
+    )
+    args = parser.parse_args(argv)
+    for name in ("lane", "seed"):
+        value = getattr(args, name)
+        if value is not None and not args.native:
+            raise ConfigError(
+                f"--{name} is for --native play: the run's own evaluation plays every lane "
+                "from its own seeds"
+            )
+        if value is not None and not 0 <= value < 2**31:
+            raise ConfigError(f"{name}={value} is invalid: must be in [0, {2**31 - 1}]")
+    args.lane = args.lane or 0
+    args.seed = args.seed or 0
+    return args
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,20 +1,17 @@
-"""`python -m jaxrl_hb.export RUN_DIR OUT [--step N] [--lane L]`: one lane of one
+"""`python -m jaxrl_hb.export RUN_DIR OUT [--step N] [--lane L] [--force]`: one lane of one
 checkpoint as a parameters-only policy (`store.policy_file`) that loads anywhere with
 `jaxrl_hb.load_policy(OUT)`, without the run directory or orbax."""
 
-import argparse
 import json
 import os
 import subprocess
 import sys
 
-from jaxrl_hb.core.errors import ConfigError
-
-EXIT_BAD_INPUT = 2
+from jaxrl_hb.core.errors import EXIT_BAD_INPUT, ConfigError, OneLineParser
 
 
 def parse_args(argv):
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="python -m jaxrl_hb.export",
         description="Export one lane of a run's checkpoint as a policy file and manifest.",
     )
@@ -27,6 +24,9 @@ def parse_args(argv):
         action="store_true",
         help="store the float32 weights as float16: half the file; the policy still "
         "computes in float32 (upcast on load)",
+    )
+    parser.add_argument(
+        "--force", action="store_true", help="replace the policy that OUT already holds"
     )
     return parser.parse_args(argv)
 
@@ -68,19 +68,38 @@ def measured_return(run_dir: str, step: int, lane: int) -> dict | None:
     return None
 
 
+def check_export_out(out: str, force: bool) -> None:
+    """Refuse (one line) an `out` that is a file, cannot be written, or already holds a
+    policy that `force` does not allow to replace; before any checkpoint is read."""
+    from jaxrl_hb.store import policy_file, rundir
+
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise ConfigError(f"out={out!r} is a file: must be a folder or a new path")
+    if not force and policy_file.is_policy(out):
+        raise ConfigError(
+            f"out={out!r} already holds a policy: pass --force to replace it or choose a new out"
+        )
+    rundir.check_writable(out)
+
+
 def export(
-    run_dir: str, out: str, step: int | None = None, lane: int = 0, float16: bool = False
+    run_dir: str,
+    out: str,
+    step: int | None = None,
+    lane: int = 0,
+    float16: bool = False,
+    force: bool = False,
 ) -> str:
     """Write the policy of `lane` at checkpoint `step` (default: the latest) under `out`;
     return the manifest's path. float16: float32 leaves are stored as float16 (the
-    manifest's `weights_dtype` says so, and loading upcasts them)."""
+    manifest's `weights_dtype` says so, and loading upcasts them). force: replace a
+    policy already in `out`."""
     from jaxrl_hb.launch import policy
     from jaxrl_hb.launch.config import to_json_dict
     from jaxrl_hb.store import policy_file
 
     source = policy.run_source(run_dir, lane, step)
-    if os.path.exists(out) and not os.path.isdir(out):
-        raise ConfigError(f"out={out!r} is a file: must be a folder or a new path")
+    check_export_out(out, force)
     agent, state = policy.load_from_run(source)
     spec = policy.make_spec(source.lane_config, source.step)
     leaves = policy.greedy_leaves(agent, state, spec)
@@ -102,7 +121,7 @@ def export(
 def main(argv=None) -> int:
     args = parse_args(argv)
     try:
-        path = export(args.run_dir, args.out, args.step, args.lane, args.float16)
+        path = export(args.run_dir, args.out, args.step, args.lane, args.float16, args.force)
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -15,12 +15,14 @@ import signal
 import sys
 import time
 
+from jaxrl_hb.core.errors import EXIT_BAD_INPUT
 from jaxrl_hb.launch.cli import parse_run
 from jaxrl_hb.launch.config import (
     ConfigError,
     RunConfig,
     allocation,
     load_run_config,
+    reject,
     save_run_config,
     to_json_dict,
     validate,
@@ -28,7 +30,6 @@ from jaxrl_hb.launch.config import (
 )
 from jaxrl_hb.launch.preflight import check_memory
 
-EXIT_BAD_INPUT = 2
 EXIT_NON_FINITE = 3
 EXIT_WRITE_FAILED = 4  # a checkpoint or metrics write failed (full disk, I/O error)
 EXIT_INTERRUPTED = 130
@@ -62,8 +63,15 @@ def prepare(argv=None) -> Plan:
     lanes = validate_sweep(config)
     check_hosts(config, len(lanes))
     memory = check_memory(config, len(lanes))
-    if checkpoint.latest_step(os.path.join(resume_dir, rundir.CHECKPOINT_DIR)) is None:
+    latest = checkpoint.latest_step(os.path.join(resume_dir, rundir.CHECKPOINT_DIR))
+    if latest is None:
         raise ConfigError(f"resume={resume_dir!r} has no finished checkpoint to resume from")
+    if config.total_steps < latest:  # it would rewrite config.json and eval.json shorter
+        reject(
+            config,
+            "total_steps",
+            f">= {latest:,}, the env step of {resume_dir}'s latest checkpoint",
+        )
     check_run_dir(resume_dir, "resume", memory)
     return Plan(config, resume_dir, resume=True, lanes=tuple(lanes), memory=memory, wandb=wandb)
 

@@ -9,7 +9,6 @@ reference. Medians of interleaved repeats.
     python benchmarks/breakout_bridge.py [--envs 4] [--steps 500] [--repeats 3]
 """
 
-import argparse
 import os
 import sys
 import time
@@ -21,6 +20,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from benchmarks.common import hardware, write_result  # noqa: E402
+from jaxrl_hb.core.errors import OneLineParser  # noqa: E402
 from jaxrl_hb.envs.atari import BreakoutHost  # noqa: E402
 from jaxrl_hb.envs.host_bridge import make_host_step  # noqa: E402
 
@@ -96,7 +96,7 @@ def python_rate(envs: int, steps: int):
 
 
 def main():
-    parser = argparse.ArgumentParser()
+    parser = OneLineParser()
     parser.add_argument("--envs", type=int, default=4)
     parser.add_argument("--steps", type=int, default=500, help="vector steps per repeat")
     parser.add_argument("--repeats", type=int, default=3)

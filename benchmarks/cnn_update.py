@@ -11,7 +11,6 @@ medians reported, per lane update and for all lanes.
         [--compute-dtypes float32,bfloat16]  # with --presets: each preset in each dtype
 """
 
-import argparse
 import os
 import sys
 import time
@@ -24,6 +23,7 @@ import numpy as np  # noqa: E402
 
 from benchmarks.common import write_result  # noqa: E402
 from jaxrl_hb.algos import ALGOS  # noqa: E402
+from jaxrl_hb.core.errors import OneLineParser  # noqa: E402
 from jaxrl_hb.core.trees import Transition  # noqa: E402
 from jaxrl_hb.engine.loop import lane_map  # noqa: E402
 from jaxrl_hb.launch.config import (  # noqa: E402
@@ -73,7 +73,7 @@ def build(num_lanes: int, unrolled: bool, preset: str = "default", **overrides):
 
 
 def main():
-    parser = argparse.ArgumentParser()
+    parser = OneLineParser()
     parser.add_argument("--lanes", default="1,2,6", help="lane counts, comma separated")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--calls", type=int, default=5, help="updates per timed repeat")

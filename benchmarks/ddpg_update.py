@@ -14,7 +14,6 @@ Each variant's block update is also costed by XLA (FLOPs per update), so the rat
 what fraction of the CPU's arithmetic peak the update reaches.
 """
 
-import argparse
 import os
 import statistics
 import sys
@@ -27,6 +26,7 @@ import jax.numpy as jnp  # noqa: E402
 
 from benchmarks.common import hardware, write_result  # noqa: E402
 from jaxrl_hb.algos import ALGOS  # noqa: E402
+from jaxrl_hb.core.errors import OneLineParser  # noqa: E402
 from jaxrl_hb.core.trees import Transition  # noqa: E402
 from jaxrl_hb.envs.hopper import HopperMJX  # noqa: E402
 from jaxrl_hb.launch.config import from_preset, to_hparams, validate  # noqa: E402
@@ -111,7 +111,7 @@ def build(config, num_updates: int, way: str):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--updates", type=int, default=256)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--variants", default=DEFAULT_VARIANTS)

@@ -12,7 +12,6 @@ Repeats are interleaved and the median is reported.
     python benchmarks/dqn_throughput.py [--repeats 3] [--chunks 4] [--designs 1:1,8:8,16:16,16:1]
 """
 
-import argparse
 import dataclasses
 import os
 import sys
@@ -28,6 +27,7 @@ from benchmarks.common import write_result  # noqa: E402
 from jaxrl_hb.algos.dqn import recipe  # noqa: E402
 from jaxrl_hb.algos.dqn.agent import make_dqn  # noqa: E402
 from jaxrl_hb.algos.dqn.networks import NatureQNetwork  # noqa: E402
+from jaxrl_hb.core.errors import OneLineParser  # noqa: E402
 from jaxrl_hb.core.trees import Transition  # noqa: E402
 from jaxrl_hb.envs.atari import BreakoutHost  # noqa: E402
 from jaxrl_hb.launch.config import (  # noqa: E402
@@ -133,7 +133,7 @@ def baseline(config, steps: int):
 
 
 def main():
-    parser = argparse.ArgumentParser()
+    parser = OneLineParser()
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--chunks", type=int, default=4)
     parser.add_argument("--designs", default="1:1,8:1,8:8,16:16", help="periods:unroll,...")

@@ -8,7 +8,6 @@ an env's dynamics from v5's (native MuJoCo, float64, so float32 plays no part).
     python benchmarks/env_throughput.py --divergence-only
 """
 
-import argparse
 import os
 import sys
 import time
@@ -19,6 +18,7 @@ import mujoco
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
+from jaxrl_hb.core.errors import OneLineParser  # noqa: E402
 from jaxrl_hb.envs import mujoco_v5  # noqa: E402
 from jaxrl_hb.envs.halfcheetah import HalfCheetahMJX  # noqa: E402
 from jaxrl_hb.envs.hopper import HopperMJX  # noqa: E402
@@ -160,7 +160,7 @@ def divergence_rows(names) -> list[dict]:
 
 
 def main():
-    parser = argparse.ArgumentParser()
+    parser = OneLineParser()
     parser.add_argument("--env", nargs="*", default=["hopper", "walker2d", "halfcheetah"])
     parser.add_argument("--envs", type=int, nargs="+", default=[1, 64, 256, 1024])
     parser.add_argument(

@@ -13,7 +13,6 @@ checkpoint (realistic episode lengths); without, fresh default-preset agents (ep
 end within a few dozen steps: the largest saving).
 """
 
-import argparse
 import os
 import statistics
 import sys
@@ -25,6 +24,7 @@ import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
 from benchmarks.common import hardware, write_result  # noqa: E402
+from jaxrl_hb.core.errors import OneLineParser  # noqa: E402
 from jaxrl_hb.launch.config import (  # noqa: E402
     allocation,
     from_preset,
@@ -73,7 +73,7 @@ def build(run_dir: str | None, num_lanes: int):
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = OneLineParser(description=__doc__.split("\n")[0])
     parser.add_argument("--run-dir", help="a DDPG run directory with a checkpoint")
     parser.add_argument("--lanes", type=int, default=3, help="lanes evaluated (default 3)")
     parser.add_argument("--repeats", type=int, default=3)

@@ -9,7 +9,6 @@ interleaved and medians reported.
     python benchmarks/init_compile.py [--lanes 1,4] [--repeats 3]
 """
 
-import argparse
 import os
 import statistics
 import sys
@@ -23,6 +22,7 @@ import jax.numpy as jnp  # noqa: E402
 
 from benchmarks.common import write_result  # noqa: E402
 from jaxrl_hb.algos.dqn.networks import NatureQNetwork
+from jaxrl_hb.core.errors import OneLineParser  # noqa: E402
 from jaxrl_hb.core.networks import lecun_normal_1d  # noqa: E402
 
 KERNEL_INITS = {
@@ -42,7 +42,7 @@ def compile_seconds(num_lanes: int, kernel_init) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--lanes", default="1,4")
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()

@@ -9,7 +9,6 @@ timed after the learning chunk is compiled; repeats interleaved, medians reporte
     python benchmarks/lane_batching.py [--lanes 2,6] [--repeats 3] [--chunks 3]
 """
 
-import argparse
 import os
 import sys
 import time
@@ -20,11 +19,12 @@ import numpy as np  # noqa: E402
 
 from benchmarks.common import write_result  # noqa: E402
 from benchmarks.dqn_throughput import WARM_STEPS, ours_rate  # noqa: E402
+from jaxrl_hb.core.errors import OneLineParser  # noqa: E402
 from jaxrl_hb.launch.config import from_preset, lanes, validate  # noqa: E402
 
 
 def main():
-    parser = argparse.ArgumentParser()
+    parser = OneLineParser()
     parser.add_argument("--lanes", default="2,6", help="lane counts, comma separated")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--chunks", type=int, default=3, help="chunks per timed repeat")

@@ -11,7 +11,6 @@ Results go to benchmarks/results/lane_throughput_<backend>.json.
     python benchmarks/lane_throughput.py --lanes 1 3 --chunks 4  # on 2 CPU cores
 """
 
-import argparse
 import json
 import os
 import subprocess
@@ -20,6 +19,8 @@ import tempfile
 import time
 
 sys.path.insert(0, os.path.dirname(__file__))
+from jaxrl_hb.core.errors import OneLineParser  # noqa: E402
+
 from common import write_result  # noqa: E402
 
 CHUNK_ENV_STEPS = 3000  # the default preset's chunk: 250 vector steps of 12 envs
@@ -54,7 +55,7 @@ def measure(lanes: int, chunks: int) -> dict:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--lanes", type=int, nargs="+", default=[1, 8, 64])
     parser.add_argument("--chunks", type=int, default=5, help="chunks per run (>= 3)")
     args = parser.parse_args()

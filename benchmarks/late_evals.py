@@ -9,7 +9,6 @@ Welch interval, to see how much the verdict hangs on where "late" begins.
     python benchmarks/late_evals.py experiments/ddpg_gamma/figures/long_run --from-step 200000
 """
 
-import argparse
 import os
 import sys
 
@@ -19,6 +18,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from experiments.runner.verdict import difference, evidence_of, late_evaluations  # noqa: E402
 from jaxrl_hb.analysis.aggregate import read_run  # noqa: E402
+from jaxrl_hb.core.errors import OneLineParser  # noqa: E402
 
 
 def late_means(by_lane: dict, lanes: tuple, from_step: int) -> list[float]:
@@ -29,7 +29,7 @@ def late_means(by_lane: dict, lanes: tuple, from_step: int) -> list[float]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = OneLineParser(description=__doc__.split("\n")[0])
     parser.add_argument("run_dir")
     parser.add_argument("--from-step", type=int, required=True)
     args = parser.parse_args()

@@ -23,7 +23,6 @@ run (to a larger --total-steps) from its last checkpoint.
         --total-steps 100000
 """
 
-import argparse
 import datetime
 import json
 import os
@@ -36,6 +35,10 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from benchmarks.common import hardware  # noqa: E402
 from jaxrl_hb.analysis.aggregate import bootstrap_ci  # noqa: E402
+from jaxrl_hb.core.errors import (
+    ConfigError,  # noqa: E402
+    OneLineParser,  # noqa: E402
+)
 from jaxrl_hb.launch.export import code_version  # noqa: E402
 from jaxrl_hb.store.metrics import lanes_of, read_metrics  # noqa: E402
 
@@ -254,8 +257,40 @@ def plot_learning(
     return path
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def training_args(args, extra: list[str], directory: str) -> list[str]:
+    """The `jaxrl_hb.run` arguments of this benchmark's run (new, or resumed)."""
+    if args.resume:
+        given = [f for f in ("env", "seeds", "eval_every", "checkpoint_every") if getattr(args, f)]
+        if given or extra:
+            flags = ", ".join(["--" + f.replace("_", "-") for f in given] + extra)
+            raise ConfigError(
+                f"resume takes the run's settings from {directory}: only --total-steps may "
+                f"be given with it, not {flags}"
+            )
+        return ["--resume", directory, "--total-steps", str(args.total_steps)]
+    intervals = []
+    for name, default in INTERVALS[args.algo].items():
+        value = default if getattr(args, name) is None else getattr(args, name)
+        if value is not None:
+            intervals += ["--" + name.replace("_", "-"), str(value)]
+    return [
+        "--algo",
+        args.algo,
+        "--env",
+        args.env or ENV_OF[args.algo],
+        "--seeds",
+        str(3 if args.seeds is None else args.seeds),
+        "--total-steps",
+        str(args.total_steps),
+        *intervals,
+        "--out",
+        directory,
+        *extra,
+    ]
+
+
+def main() -> int:
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--algo", choices=sorted(ENV_OF), default="ddpg")
     parser.add_argument(
         "--env",
@@ -263,7 +298,7 @@ def main():
         help="the --env to train (default: hopper for ddpg, breakout for dqn)",
     )
     parser.add_argument("--name", default="sweep", help="the run's folder and result files")
-    parser.add_argument("--seeds", type=int, default=3, help="seeds 0..N-1, as vmapped lanes")
+    parser.add_argument("--seeds", type=int, help="seeds 0..N-1, as vmapped lanes (default 3)")
     parser.add_argument("--total-steps", type=int, default=300_000)
     for name in ("eval_every", "checkpoint_every"):
         parser.add_argument(
@@ -278,39 +313,36 @@ def main():
     parser.add_argument("--summarize", action="store_true")
     args, extra = parser.parse_known_args()
     directory = run_dir(args.algo, args.name)
+    try:
+        if not args.summarize:
+            run_args = training_args(args, extra, directory)
+            # The run's own checks, before a log is opened or a result file touched: a bad
+            # flag must not leave a finished run's summary redrawn from a failed command.
+            from jaxrl_hb.launch.train import prepare
+
+            if "--distributed" not in run_args:  # its checks would join the hosts here
+                prepare(run_args)
+        elif not os.path.isfile(os.path.join(directory, "config.json")):
+            raise ConfigError(f"name={args.name!r}: {directory} holds no run to summarize")
+    except ConfigError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     if not args.summarize:
         os.makedirs(os.path.dirname(directory), exist_ok=True)
-        if args.resume:
-            run_args = ["--resume", directory, "--total-steps", str(args.total_steps)]
-        else:
-            intervals = []
-            for name, default in INTERVALS[args.algo].items():
-                value = default if getattr(args, name) is None else getattr(args, name)
-                if value is not None:
-                    intervals += ["--" + name.replace("_", "-"), str(value)]
-            run_args = [
-                "--algo",
-                args.algo,
-                "--env",
-                args.env or ENV_OF[args.algo],
-                "--seeds",
-                str(args.seeds),
-                "--total-steps",
-                str(args.total_steps),
-                *intervals,
-                "--out",
-                directory,
-                *extra,
-            ]
+        print(f"training: python -m jaxrl_hb.run {' '.join(run_args)} (progress: {directory}.log)")
         with open(directory + ".log", "a") as log:
-            subprocess.run(
+            code = subprocess.run(
                 [sys.executable, "-m", "jaxrl_hb.run", *run_args],
                 stdout=log,
                 stderr=subprocess.STDOUT,
                 check=False,
-            )
+            ).returncode
+        if code != 0:  # stopped or failed: the records so far stay for --summarize
+            print(f"error: the run exited with status {code}: see {directory}.log", file=sys.stderr)
+            return code
     summarize(args.algo, args.name)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -11,7 +11,6 @@ evaluations after `--after` fall below `--fraction` of that lane's best.
         benchmarks/results/learning_ddpg/default-avg-300k
 """
 
-import argparse
 import math
 import os
 import sys
@@ -19,6 +18,7 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from benchmarks.common import write_result  # noqa: E402
+from jaxrl_hb.core.errors import OneLineParser  # noqa: E402
 from jaxrl_hb.store.metrics import read_metrics  # noqa: E402
 
 # What training alone decides: equal in both runs when they trained the same lanes.
@@ -67,13 +67,17 @@ def dips(evals: dict[int, float], after: int, fraction: float) -> list[int]:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = OneLineParser(description=__doc__.split("\n")[0])
     parser.add_argument("run_a", help="run directory (the reference)")
     parser.add_argument("run_b", help="run directory (the variant)")
     parser.add_argument("--after", type=int, default=150_000, help="dip rule: env steps after")
     parser.add_argument("--fraction", type=float, default=0.6, help="dip rule: of the best")
     parser.add_argument("--name", default="paired_evals", help="results/<name>.json")
     args = parser.parse_args(argv)
+    if args.after < 0:
+        parser.error(f"after={args.after} is invalid: must be >= 0")
+    if not 0 < args.fraction <= 1:  # nan fails this too
+        parser.error(f"fraction={args.fraction} is invalid: must be in (0, 1]")
     runs = {}
     for label, path in (("a", args.run_a), ("b", args.run_b)):
         metrics = os.path.join(path, "metrics.jsonl")

@@ -11,9 +11,10 @@ the least wall time the suite can take with these programs compiled as they are.
 Subprocess runs (the CLI tests) are counted in wall time only.
 """
 
-import argparse
 import collections
 import json
+
+from jaxrl_hb.core.errors import OneLineParser
 
 STAGES = ("trace_s", "lower_s", "compile_s")
 
@@ -37,7 +38,7 @@ def by_file(rows: list[dict]) -> dict[str, dict[str, float]]:
 
 
 def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("report")
     parser.add_argument("--workers", type=int, default=2, help="xdist workers of the run")
     parser.add_argument("--top", type=int, default=15)

@@ -14,7 +14,6 @@ every lane does the same work, and N runs in a row would take hours here. Median
     python benchmarks/sweep_throughput.py --only hopper_batch32 breakout --repeats 1
 """
 
-import argparse
 import json
 import os
 import statistics
@@ -22,6 +21,8 @@ import subprocess
 import sys
 import tempfile
 import time
+
+from jaxrl_hb.core.errors import OneLineParser
 
 from common import hardware, write_result
 
@@ -113,7 +114,7 @@ def compare(name, base, sweep, lanes: int, repeats: int, save=lambda partial: No
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument(
         "--only", nargs="+", choices=["hopper_batch256", "hopper_batch32", "breakout"]
     )

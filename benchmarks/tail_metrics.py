@@ -10,7 +10,6 @@ would swamp the latter.
     python benchmarks/tail_metrics.py experiments/ddpg_gamma/figures/long_run --last 20000
 """
 
-import argparse
 import os
 import sys
 
@@ -19,6 +18,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from jaxrl_hb.analysis.aggregate import read_run  # noqa: E402
+from jaxrl_hb.core.errors import OneLineParser  # noqa: E402
 from jaxrl_hb.store.metrics import NORMALISED_LOSS, td_loss  # noqa: E402
 
 LANE_METRICS = ("td_loss", "q_mean", "episode_length")
@@ -60,7 +60,7 @@ def group_tails(run: dict, last_steps: int) -> list[tuple[str, dict[str, float]]
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = OneLineParser(description=__doc__.split("\n")[0])
     parser.add_argument("run_dir")
     parser.add_argument("--last", type=int, default=20_000, help="env steps at the end")
     args = parser.parse_args()

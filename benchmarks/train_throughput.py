@@ -11,7 +11,6 @@ jitted critic update on every env step and a jitted actor-and-target update on e
         [--no-critic-layer-norm]   # TD3 as published: no LayerNorm in the critic
 """
 
-import argparse
 import os
 import statistics
 import sys
@@ -25,6 +24,7 @@ import optax
 
 sys.path.insert(0, os.path.dirname(__file__))
 from jaxrl_hb.algos.ddpg.recipe import build  # noqa: E402
+from jaxrl_hb.core.errors import OneLineParser  # noqa: E402
 from jaxrl_hb.core.trees import Transition  # noqa: E402
 from jaxrl_hb.launch.config import from_preset, to_hparams, validate  # noqa: E402
 
@@ -124,7 +124,7 @@ def interleaved_rates(runs: dict, work: dict, repeats: int) -> dict:
 
 
 def main():
-    parser = argparse.ArgumentParser()
+    parser = OneLineParser()
     parser.add_argument("--presets", nargs="+", default=["default", "paper"])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--baseline-steps", type=int, default=1500)

@@ -9,7 +9,6 @@ interleaved repeats, with the ratio.
     python benchmarks/warmup_chunk.py [--lanes 3] [--repeats 3] [--preset default]
 """
 
-import argparse
 import os
 import statistics
 import sys
@@ -22,11 +21,12 @@ import numpy as np  # noqa: E402
 
 from benchmarks.common import hardware, write_result  # noqa: E402
 from jaxrl_hb.algos.ddpg.recipe import build
+from jaxrl_hb.core.errors import OneLineParser  # noqa: E402
 from jaxrl_hb.launch.config import from_preset, lane_keys, lanes, stack_lanes, validate  # noqa: E402  # noqa: E402
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--lanes", type=int, default=3)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--preset", default="default")

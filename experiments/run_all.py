@@ -13,18 +13,21 @@ of the same settings, so rerunning this command after an interruption continues 
 chain instead of starting it over.
 """
 
-import argparse
 import os
 import sys
 
-from experiments.runner.experiment import (
+# experiments/ is not installed: its runner is found from the repository root.
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from experiments.runner.experiment import (  # noqa: E402
     BUDGETS,
     record_dir,
     refresh_readme_table,
     run_dir,
     run_experiment,
 )
-from jaxrl_hb.launch.config import ConfigError
+from jaxrl_hb.core.errors import OneLineParser  # noqa: E402
+from jaxrl_hb.launch.config import ConfigError  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 # Hopper's sweeps take minutes at the cpu budget, Breakout's take hours: cheapest first,
@@ -41,7 +44,7 @@ def already_kept(out: str, kept: str) -> bool:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="python experiments/run_all.py",
         description="Run every experiment (or the named ones) at one budget, in turn.",
     )

@@ -52,3 +52,24 @@ def test_runs_that_trained_differently_are_not_paired(tmp_path, capsys):
     b = write_run(tmp_path / "b", EVALS_B, loss=2.0)
     assert paired_evals.main([a, b]) == 1
     assert "trained different agents: lane 0, env step 100, critic_loss" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "flags, message",
+    [
+        (["--fraction", "nan"], "fraction=nan is invalid: must be in (0, 1]"),
+        (["--fraction", "7"], "fraction=7.0 is invalid"),
+        (["--after", "-100"], "after=-100 is invalid: must be >= 0"),
+    ],
+)
+def test_bad_dip_rules_are_refused_before_a_result_is_written(
+    flags, message, tmp_path, monkeypatch, capsys
+):
+    monkeypatch.setattr(common, "RESULTS_DIR", str(tmp_path / "results"))
+    a = write_run(tmp_path / "a", EVALS_A)
+    with pytest.raises(SystemExit) as exit_info:
+        paired_evals.main([a, a, *flags, "--name", "t"])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("error: ") and message in err, err
+    assert not (tmp_path / "results").exists()

@@ -6,7 +6,10 @@ python experiments/dqn_gamma/run.py --budget smoke|cpu|paper
 import os
 import sys
 
-from experiments.runner.experiment import main
+# experiments/ is not installed: its runner is found from the repository root.
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
+
+from experiments.runner.experiment import main  # noqa: E402
 
 if __name__ == "__main__":
     sys.exit(main(os.path.dirname(os.path.abspath(__file__))))

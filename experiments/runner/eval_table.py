@@ -10,12 +10,12 @@ gives (the greedy evaluation after training, eval.json, when there is one).
 With --seeds every cell also lists the seeds' own values, in seed order.
 """
 
-import argparse
 import sys
 
 import numpy as np
 
 from jaxrl_hb.analysis.aggregate import EXIT_BAD_INPUT, Group, group_finals, read_eval, read_run
+from jaxrl_hb.core.errors import OneLineParser
 from jaxrl_hb.launch.config import ConfigError
 
 EVAL_KEY = "eval_return"
@@ -102,7 +102,7 @@ def eval_table(run_dir: str, every: int | None = None, with_seeds: bool = False)
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="python -m experiments.runner.eval_table",
         description="Print a run's periodic greedy evaluations as a markdown table: "
         "mean over seeds per swept value and evaluation step, then the final return.",

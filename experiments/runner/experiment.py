@@ -27,13 +27,13 @@ experiment.json holds:
     python experiments/dqn_gamma/run.py --budget smoke      # a few minutes on CPU
 """
 
-import argparse
 import dataclasses
 import json
 import os
 import shutil
 import sys
 
+from jaxrl_hb.core.errors import OneLineParser
 from jaxrl_hb.launch.config import ConfigError, load_run_config, save_run_config
 
 BUDGETS = ("smoke", "cpu", "long", "paper")
@@ -714,7 +714,7 @@ def run_dir(folder: str, budget: str, adding: tuple[int, int] | None = None) -> 
 def main(folder: str, argv=None) -> int:
     """The CLI every experiments/<name>/run.py calls with its own folder."""
     name = os.path.basename(os.path.abspath(folder))
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog=f"python experiments/{name}/run.py", description=load_spec(folder)["title"]
     )
     parser.add_argument("--budget", choices=BUDGETS, default="smoke")

@@ -1,0 +1,58 @@
+"""The repository's scripts run as the docs write them (`python benchmarks/learning.py`,
+`python experiments/<name>/run.py`) from any directory, without PYTHONPATH, and refuse
+bad input in one line before they train or touch a result."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def run_script(path: str, *args: str, cwd) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    cmd = [sys.executable, os.path.join(ROOT, path), *args]
+    return subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=300)
+
+
+def one_line_error(proc: subprocess.CompletedProcess) -> str:
+    err = proc.stderr.strip()
+    assert proc.returncode == 2 and len(err.splitlines()) == 1, (proc.returncode, err)
+    assert err.startswith("error: "), err
+    return err
+
+
+def test_an_experiment_script_runs_from_outside_the_repository(tmp_path):
+    proc = run_script("experiments/dqn_memory/run.py", "--help", cwd=tmp_path)
+    assert proc.returncode == 0 and "--budget" in proc.stdout, proc.stderr
+    err = one_line_error(run_script("experiments/run_all.py", "--budget", "huge", cwd=tmp_path))
+    assert "invalid choice: 'huge'" in err
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--name", "finished", "--seeds", "0"], "seeds=0 is invalid: must be a positive integer"),
+        (["--name", "new", "--total-steps", "-1"], "total-steps=-1 is invalid"),
+        (["--name", "new", "--gamma", "2"], "gamma=2.0 is invalid: must be in (0, 1]"),
+        (["--name", "new", "--resume"], "resume='benchmarks/results/learning_ddpg/new'"),
+        (["--name", "finished", "--resume", "--seeds", "2"], "not --seeds"),
+        (["--name", "new", "--summarize"], "holds no run to summarize"),
+    ],
+)
+def test_the_learning_benchmark_refuses_bad_flags_and_keeps_the_finished_summary(
+    args, message, tmp_path
+):
+    results = tmp_path / "benchmarks" / "results"
+    (results / "learning_ddpg" / "finished").mkdir(parents=True)
+    (results / "learning_ddpg" / "finished" / "config.json").write_text("{}")
+    summary = results / "learning_ddpg_finished.json"
+    summary.write_text('{"kept": true}')
+    err = one_line_error(run_script("benchmarks/learning.py", *args, cwd=tmp_path))
+    assert message in err, err
+    assert summary.read_text() == '{"kept": true}'
+    kept = ["learning_ddpg", "learning_ddpg_finished.json"]
+    assert sorted(p.name for p in results.iterdir()) == kept
+    assert os.listdir(results / "learning_ddpg") == ["finished"]  # no .log, no new run

@@ -62,3 +62,30 @@ def test_an_agent_too_big_for_memory_is_refused_naming_its_widths(tmp_path, caps
     assert code == 2 and len(err.splitlines()) == 1, err
     assert err.startswith("error: actor-hidden=(200000, 200000)") and "agent " in err, err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("algo, env", [("ddpg", "hopper"), ("dqn", "breakout")])
+def test_a_run_too_big_for_memory_is_refused_before_anything_compiles(algo, env, tmp_path):
+    """In a fresh process (nothing compiled yet), the memory check runs from shapes alone:
+    not one XLA program is compiled before the refusal."""
+    import os
+    import subprocess
+    import sys
+
+    argv = ["--algo", algo, "--env", env, "--seeds", "100000", "--out", str(tmp_path / "x")]
+    code = (
+        "import sys\n"
+        "from jaxrl_hb.launch.config import ConfigError\n"
+        "from jaxrl_hb.launch.train import prepare\n"
+        "try:\n"
+        f"    prepare({argv!r})\n"
+        "except ConfigError as err:\n"
+        "    print('refused:', err)\n"
+    )
+    env_vars = {**os.environ, "JAX_LOG_COMPILES": "1", "JAX_PLATFORMS": "cpu"}
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env_vars, timeout=300
+    )
+    assert proc.stdout.startswith("refused: memory-size="), proc.stdout + proc.stderr
+    assert "Compiling" not in proc.stderr, proc.stderr
+    assert not (tmp_path / "x").exists()

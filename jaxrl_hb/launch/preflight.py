@@ -17,8 +17,11 @@ MEMORY_FRACTION = 0.8  # of the memory that holds the run's state (RAM on CPU)
 def agent_nbytes(config: RunConfig) -> int:
     """One lane's agent state (params, target params, optimizer state), from shapes only."""
     agent = ALGOS[config.algo].build_agent(config)
-    key = jax.random.key(config.seed)  # eval_shape reads only its shape: no values are drawn
-    return tree_nbytes(jax.eval_shape(agent.init, key, to_hparams(config)))
+    # The key and the hyperparameters are built inside eval_shape too: made outside, each
+    # would be an eager op, compiled and run before the check could refuse the run.
+    return tree_nbytes(
+        jax.eval_shape(lambda: agent.init(jax.random.key(config.seed), to_hparams(config)))
+    )
 
 
 def memory_estimate(config: RunConfig, num_lanes: int) -> dict[str, int]:

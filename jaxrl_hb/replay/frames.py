@@ -32,7 +32,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from jaxrl_hb.core.trees import Transition
+from jaxrl_hb.core.trees import Transition, tree_nbytes
 from jaxrl_hb.envs.atari import FRAME_SHAPE, STACK
 from jaxrl_hb.replay.uniform import BufferState, LaneReplay
 
@@ -75,9 +75,8 @@ def frame_item_example(num_envs: int) -> FrameItem:
 def frame_buffer_nbytes(memory_size: int, num_envs: int) -> int:
     """Bytes allocated for `memory_size` transitions written `num_envs` at a time."""
     slots = memory_size // num_envs
-    return sum(
-        slots * x.size * x.dtype.itemsize for x in jax.tree.leaves(frame_item_example(num_envs))
-    )
+    # From shapes only: the memory check runs it before anything is built or compiled.
+    return slots * tree_nbytes(jax.eval_shape(lambda: frame_item_example(num_envs)))
 
 
 class SlotIndex(NamedTuple):

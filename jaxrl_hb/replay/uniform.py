@@ -14,7 +14,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from jaxrl_hb.core.trees import PyTree, Transition
+from jaxrl_hb.core.trees import PyTree, Transition, tree_nbytes
 
 
 @struct.dataclass
@@ -101,9 +101,10 @@ def make_uniform_buffer(
 
 
 def buffer_nbytes(memory_size: int, example: PyTree) -> int:
-    """Bytes the buffer's arrays will take, computed before anything is allocated."""
-    leaves = jax.tree.leaves(example)
-    return sum(memory_size * int(jnp.size(x)) * jnp.asarray(x).dtype.itemsize for x in leaves)
+    """Bytes the buffer's arrays will take, computed before anything is allocated.
+
+    example: one item's arrays, or their shapes (`jax.eval_shape`, which builds nothing)."""
+    return memory_size * tree_nbytes(example)
 
 
 def example_transition(obs_dim: int, action_dim: int) -> Transition:

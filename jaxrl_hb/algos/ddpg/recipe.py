@@ -49,13 +49,17 @@ def make_env(config, num_envs: int) -> Env:
 def replay_nbytes(config) -> int:
     """Replay memory (one lane) the config will allocate, known without building the env."""
     entry = env_entry(config)
-    return buffer_nbytes(config.memory_size, example_transition(entry.obs_dim, entry.action_dim))
+    example = jax.eval_shape(lambda: example_transition(entry.obs_dim, entry.action_dim))
+    return buffer_nbytes(config.memory_size, example)
 
 
 def env_nbytes(config, num_lanes: int) -> int:
     """Env state of every lane's training envs plus the eval envs, from shapes only."""
-    key = jax.random.key(config.seed)  # eval_shape reads only its shape: no values are drawn
-    per_env = tree_nbytes(jax.eval_shape(make_env(config, 1).reset, key))
+    # The env and its key are made inside eval_shape too: outside, the model's constants
+    # and the seeding would be eager ops, each compiled and run.
+    per_env = tree_nbytes(
+        jax.eval_shape(lambda: make_env(config, 1).reset(jax.random.key(config.seed)))
+    )
     return per_env * num_lanes * (config.num_envs + config.eval_episodes)
 
 

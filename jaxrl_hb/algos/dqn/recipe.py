@@ -93,7 +93,9 @@ def default_host_factory(config):
 def build_agent(config):
     """The Nature-CNN DQN agent on its env's uint8 frame stacks (no state is built)."""
     entry = env_entry(config)
-    obs_example = jnp.zeros(entry.obs_shape, entry.obs_dtype)
+    # numpy, not jnp: the memory check builds the agent, and a jnp array would be an
+    # eager op compiled before the check could refuse the run.
+    obs_example = np.zeros(entry.obs_shape, entry.obs_dtype)
     q_network = NatureQNetwork(
         entry.num_actions, dueling=config.dueling, dtype=jnp.dtype(config.compute_dtype)
     )

@@ -21,6 +21,20 @@ def three_envs():
     return env, jax.jit(env.reset), jax.jit(env.step)
 
 
+def test_an_env_first_made_inside_a_trace_caches_arrays_not_tracers():
+    """The memory check makes the env under eval_shape: the process's one cached brax
+    env must still be usable eagerly afterwards."""
+    from jaxrl_hb.envs.brax_adapter import raw_env
+
+    raw_env.cache_clear()
+    state = jax.eval_shape(lambda: BraxEnv(name=NAME, num_envs=2).reset(jax.random.key(0)))
+    assert state.obs.shape == (2, 4)
+    env = BraxEnv(name=NAME, num_envs=2)
+    assert env.brax_env is raw_env(NAME) and isinstance(env.dt, float) and env.dt > 0
+    leaves = jax.tree.leaves(env.brax_env.sys)
+    assert leaves and not any(isinstance(x, jax.core.Tracer) for x in leaves)
+
+
 def test_the_shapes_are_braxs(three_envs):
     env, reset, _ = three_envs
     assert (env.obs_dim, env.action_dim) == tuple(shapes(NAME)) == (4, 1)

@@ -107,10 +107,14 @@ class BraxEnv:
     def __post_init__(self):
         if self.num_envs < 1:
             raise ValueError(f"num_envs={self.num_envs} must be >= 1")
-        object.__setattr__(self, "brax_env", raw_env(self.name))
+        # Eager even when made inside a trace (the memory check builds the env under
+        # eval_shape): brax computes dt with jax ops, and the cached env must hold
+        # arrays, never a trace's tracers.
+        with jax.ensure_compile_time_eval():
+            object.__setattr__(self, "brax_env", raw_env(self.name))
+            object.__setattr__(self, "dt", float(self.brax_env.dt))
         object.__setattr__(self, "obs_dim", shapes(self.name).obs_dim)
         object.__setattr__(self, "action_dim", shapes(self.name).action_dim)
-        object.__setattr__(self, "dt", float(self.brax_env.dt))
 
     def _fresh(self, key: chex.PRNGKey):
         """A brax reset of every env, each from its own key: brax State [envs]."""

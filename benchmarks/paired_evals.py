@@ -2,13 +2,18 @@
 
 A setting that changes only what is evaluated (`--actor-average-tau`: a Polyak-averaged
 actor) leaves the training bit for bit as it was, so a run with it and a run without it
-(same preset, seeds and code) train the same lanes. This checks that they did (every
-training record of every lane equal at every step both have), then prints the
+(same preset, seeds, code and machine) train the same lanes. This checks that they did
+(every training record of every lane equal at every step both have), then prints the
 evaluations side by side per lane and the dip rule of the Hopper goals: how many
 evaluations after `--after` fall below `--fraction` of that lane's best.
 
+Given one run with an averaged actor, it pairs the two evaluations that run records of
+the same games: the trained actor's (`eval_return_actor`, as a) and its average's
+(`eval_return`, as b).
+
     python benchmarks/paired_evals.py benchmarks/results/learning_ddpg/default-300k \\
         benchmarks/results/learning_ddpg/default-avg-300k
+    python benchmarks/paired_evals.py benchmarks/results/learning_ddpg/walker2d-avg-300k
 """
 
 import math
@@ -50,11 +55,9 @@ def first_training_difference(a: dict, b: dict) -> tuple[int, int, str] | None:
     return None
 
 
-def evaluations(lane: dict[int, dict]) -> dict[int, float]:
-    """{env_step: eval_return} of one lane's records that carry an evaluation."""
-    return {
-        s: r["eval_return"] for s, r in sorted(lane.items()) if r.get("eval_return") is not None
-    }
+def evaluations(lane: dict[int, dict], key: str = "eval_return") -> dict[int, float]:
+    """{env_step: record[key]} of one lane's records that carry that evaluation."""
+    return {s: r[key] for s, r in sorted(lane.items()) if r.get(key) is not None}
 
 
 def dips(evals: dict[int, float], after: int, fraction: float) -> list[int]:
@@ -69,7 +72,12 @@ def dips(evals: dict[int, float], after: int, fraction: float) -> list[int]:
 def main(argv=None) -> int:
     parser = OneLineParser(description=__doc__.split("\n")[0])
     parser.add_argument("run_a", help="run directory (the reference)")
-    parser.add_argument("run_b", help="run directory (the variant)")
+    parser.add_argument(
+        "run_b",
+        nargs="?",
+        help="run directory (the variant); without it, run_a's trained actor against its "
+        "averaged actor",
+    )
     parser.add_argument("--after", type=int, default=150_000, help="dip rule: env steps after")
     parser.add_argument("--fraction", type=float, default=0.6, help="dip rule: of the best")
     parser.add_argument("--name", default="paired_evals", help="results/<name>.json")
@@ -79,12 +87,21 @@ def main(argv=None) -> int:
     if not 0 < args.fraction <= 1:  # nan fails this too
         parser.error(f"fraction={args.fraction} is invalid: must be in (0, 1]")
     runs = {}
-    for label, path in (("a", args.run_a), ("b", args.run_b)):
+    for label, path in (("a", args.run_a), ("b", args.run_b or args.run_a)):
         metrics = os.path.join(path, "metrics.jsonl")
         if not (os.path.isfile(metrics) or os.path.isfile(metrics + ".gz")):
             parser.error(f"{path} holds no metrics.jsonl")
         runs[label] = by_lane(read_metrics(metrics))
     a, b = runs["a"], runs["b"]
+    # One run: its two evaluations of the same games (the actor's, then its average's).
+    keys = {"a": "eval_return", "b": "eval_return"}
+    if args.run_b is None:
+        keys["a"] = "eval_return_actor"
+        if not any(evaluations(lane, keys["a"]) for lane in a.values()):
+            parser.error(
+                f"{args.run_a} has no evaluation of a trained actor beside its average "
+                "(eval_return_actor): give a second run to pair it with"
+            )
     differ = first_training_difference(a, b)
     if differ is not None:
         lane, step, field = differ
@@ -92,12 +109,16 @@ def main(argv=None) -> int:
         return 1
     shared = sorted(set(a) & set(b))
     evals = {
-        label: {lane: evaluations(run[lane]) for lane in shared} for label, run in runs.items()
+        label: {lane: evaluations(run[lane], keys[label]) for lane in shared}
+        for label, run in runs.items()
     }
     steps = {lane: set(evals["a"][lane]) & set(evals["b"][lane]) for lane in shared}
     last = min(max(set(a[lane]) & set(b[lane]), default=0) for lane in shared)
     print(f"training records equal in every lane {shared} to env step {last:,}")
-    print(f"a: {args.run_a}\nb: {args.run_b}")
+    if args.run_b is None:
+        print(f"a: {args.run_a}, the trained actor\nb: {args.run_a}, its average")
+    else:
+        print(f"a: {args.run_a}\nb: {args.run_b}")
     header = " | ".join(f"lane {lane} a, b" for lane in shared)
     print(f"| env steps | {header} | mean a | mean b |")
     rows = []
@@ -129,7 +150,8 @@ def main(argv=None) -> int:
             f"it: {mean} "
             f"(the steps both runs evaluated)"
         )
-    write_result(args.name, {"runs": [args.run_a, args.run_b], "rows": rows, **summary})
+    runs_read = [args.run_a, args.run_b] if args.run_b else [args.run_a]
+    write_result(args.name, {"runs": runs_read, "keys": keys, "rows": rows, **summary})
     return 0
 
 

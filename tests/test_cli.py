@@ -62,6 +62,28 @@ def test_cli_trains_and_fills_the_run_directory(ddpg_run, capsys):
     assert (out / "eval.json").exists() and (out / "metrics.jsonl").read_text() == before
 
 
+def test_an_averaged_actor_run_also_evaluates_its_trained_actor_on_the_same_games(tmp_path):
+    """With --actor-average-tau the periodic evaluation plays the same games twice: as
+    the average (eval_return) and as the trained actor (eval_return_actor). Training is
+    unchanged by the average, so the latter equals a plain run's eval_return."""
+    tiny = [*TINY, "--eval-every", "40", "--checkpoint-every", "100", "--video-every", "0"]
+    assert main([*tiny, "--out", str(tmp_path / "plain")]) == 0
+    assert main([*tiny, "--actor-average-tau", "0.25", "--out", str(tmp_path / "avg")]) == 0
+
+    def evals(run):
+        lines = (tmp_path / run / "metrics.jsonl").read_text().splitlines()
+        return [json.loads(line) for line in lines if "eval_return" in json.loads(line)]
+
+    plain, averaged = evals("plain"), evals("avg")
+    assert [r["env_step"] for r in averaged] == [40, 80]  # every 2 chunks (the end: eval.json)
+    assert [r["env_step"] for r in plain] == [40, 80]
+    assert all("eval_return_actor" not in r for r in plain)
+    assert [r["eval_return_actor"] for r in averaged] == [r["eval_return"] for r in plain]
+    assert [r["eval_return"] for r in averaged] != [r["eval_return"] for r in plain]
+    plots = tmp_path / "avg" / "plots" / "returns.png"
+    assert plots.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
 def test_a_tiny_hopper_run_trains_evaluates_and_films(tmp_path, capsys):
     """The real env end to end: MJX Hopper trains, evaluates and films through MuJoCo.
     In-process and learning from the first chunk, so the one training program compiles

@@ -332,6 +332,11 @@ def test_averaged_actor_is_evaluated_and_leaves_training_unchanged():
     averaged = actor.apply(b.target_actor_params, obs, train=False)
     np.testing.assert_allclose(averaging.greedy(b, obs), averaged, rtol=1e-6)
     assert not np.allclose(averaging.greedy(b, obs), plain.greedy(a, obs))
+    # without_average: the same greedy program acting as the trained actor (the plain one)
+    assert plain.without_average is None
+    as_actor = averaging.without_average(b)
+    np.testing.assert_array_equal(averaging.greedy(as_actor, obs), plain.greedy(a, obs))
+    assert as_actor.target_actor_params is b.actor_params
     # so an export holds the averaged actor's leaves, and only those
     from types import SimpleNamespace
 

@@ -7,16 +7,19 @@ import pytest
 from benchmarks import common, paired_evals
 
 
-def write_run(path, evals: dict[int, list[float]], loss=1.0):
+def write_run(path, evals: dict[int, list[float]], loss=1.0, actor_evals=None):
     """A run directory with one record per lane per step: equal training fields (but
-    `loss`), the given eval_return per lane."""
+    `loss`), the given eval_return per lane (and eval_return_actor from actor_evals)."""
     path.mkdir()
     with open(path / "metrics.jsonl", "w") as f:
         for step, values in evals.items():
             for lane, value in enumerate(values):
                 record = dict(env_step=step, lane=lane, episodes=3, episode_return=10.0 * lane)
                 record.update(episode_length=100.0, updates=step, critic_loss=loss)
-                f.write(json.dumps({**record, "eval_return": value}) + "\n")
+                record["eval_return"] = value
+                if actor_evals is not None:
+                    record["eval_return_actor"] = actor_evals[step][lane]
+                f.write(json.dumps(record) + "\n")
     return str(path)
 
 
@@ -45,6 +48,32 @@ def test_paired_runs_print_side_by_side_and_count_dips(tmp_path, monkeypatch, ca
     result = json.loads((tmp_path / "results" / "t.json").read_text())
     assert result["a"]["dips"] == {"0": [300], "1": []}
     assert result["b"]["mean_after"] == pytest.approx((2900 + 1000 + 2800 + 990) / 4)
+
+
+def test_one_run_pairs_its_trained_actor_with_its_average(tmp_path, monkeypatch, capsys):
+    """One run holding both evaluations: a is its trained actor, b its averaged actor."""
+    monkeypatch.setattr(common, "RESULTS_DIR", str(tmp_path / "results"))
+    run = write_run(tmp_path / "avg", EVALS_B, actor_evals=EVALS_A)
+    assert paired_evals.main([run, "--after", "150", "--name", "t"]) == 0
+    out = capsys.readouterr().out
+    assert f"a: {run}, the trained actor\nb: {run}, its average" in out
+    assert "| 300 | 1500, 2800 | 1000, 990 | 1250 | 1895 |" in out  # as the two runs above
+    assert "a: 1 evaluation after 150 below 60%" in out
+    result = json.loads((tmp_path / "results" / "t.json").read_text())
+    assert result["runs"] == [run]
+    assert result["keys"] == {"a": "eval_return_actor", "b": "eval_return"}
+    assert result["a"]["dips"] == {"0": [300], "1": []}
+
+
+def test_one_run_without_the_actors_evaluation_is_refused(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(common, "RESULTS_DIR", str(tmp_path / "results"))
+    run = write_run(tmp_path / "plain", EVALS_A)
+    with pytest.raises(SystemExit) as exit_info:
+        paired_evals.main([run, "--name", "t"])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "no evaluation of a trained actor" in err, err
+    assert not (tmp_path / "results").exists()
 
 
 def test_runs_that_trained_differently_are_not_paired(tmp_path, capsys):

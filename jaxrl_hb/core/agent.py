@@ -25,6 +25,10 @@ class Agent(NamedTuple):
         to as many `update` calls when agent_state's update count is a multiple of
         block_size, but free to skip work that `update` computes and discards
         (None: the loop calls `update` one by one)
+    without_average(agent_state) -> agent_state whose `greedy` acts with the trained
+        policy itself, for an agent whose `greedy` acts with an average of it (None: its
+        `greedy` already acts with the trained policy); the periodic evaluation plays
+        both on the same episodes
     """
 
     init: Callable
@@ -34,6 +38,7 @@ class Agent(NamedTuple):
     exploration: Callable | None = None
     update_block: Callable | None = None
     block_size: int = 1
+    without_average: Callable | None = None
 
 
 def apply_lr(updates: PyTree, lr: chex.Array) -> PyTree:

@@ -384,6 +384,11 @@ def chunk_records(session: Session, chunk_index: int, metrics) -> list[dict]:
         returns, _ = session.host.fetch(evaluate(session.state.agent, chunk_keys))
         for record, lane_returns in zip(records, returns, strict=True):
             record["eval_return"] = float(np.mean(lane_returns))
+        without_average = session.runtime.policy.agent.without_average
+        if without_average is not None:  # the same games, played by the trained actor
+            played = evaluate(without_average(session.state.agent), chunk_keys)
+            for record, lane_returns in zip(records, session.host.fetch(played)[0], strict=True):
+                record["eval_return_actor"] = float(np.mean(lane_returns))
     wall_time = round(time.perf_counter() - session.start, 3)
     for index, record in enumerate(records):
         if len(lanes) > 1:

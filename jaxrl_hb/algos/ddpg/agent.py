@@ -408,4 +408,13 @@ def make_ddpg(
         update=functools.partial(_update, learner, policy_delay),
         update_block=functools.partial(_update_block, learner, policy_delay),
         block_size=policy_delay,
+        without_average=_without_average if batch_renorm and actor_average_tau else None,
     )
+
+
+def _without_average(state: DDPGState) -> DDPGState:
+    """The state whose averaged greedy policy acts as the trained actor: the average
+    (`target_actor_params`) replaced by the actor's own variables, which have its
+    structure, shapes and placement, so an evaluation compiled for the state runs it
+    without compiling again. Any leading [lanes] axis is kept."""
+    return state.replace(target_actor_params=state.actor_params)

@@ -79,7 +79,8 @@ class DDPGSettings:
     actor_average_tau: float = setting(
         0.0,
         "with --batch-renorm: greedy evaluation, videos and exports act with a Polyak "
-        "average of the actor, moved at this rate per actor step; training is unchanged "
+        "average of the actor, moved at this rate per actor step, and the periodic "
+        "evaluation also plays the actor itself (eval_return_actor); training is unchanged "
         "(0: the actor itself)",
         check=in_range(0, 1),
     )

@@ -82,6 +82,14 @@ def test_an_averaged_actor_run_also_evaluates_its_trained_actor_on_the_same_game
     assert [r["eval_return"] for r in averaged] != [r["eval_return"] for r in plain]
     plots = tmp_path / "avg" / "plots" / "returns.png"
     assert plots.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # evaluate --trained-actor: the final checkpoint's games through the trained actor,
+    # which are the plain run's final evaluation
+    assert evaluate.main([str(tmp_path / "avg"), "--trained-actor", "--no-video"]) == 0
+    played = tmp_path / "avg" / "evaluations" / "step_100_trained_actor" / "eval.json"
+    result, reference = (json.loads(p.read_text()) for p in (played, tmp_path / "plain/eval.json"))
+    games = lambda r: [lane["returns"] for lane in r["lanes"]]  # noqa: E731
+    assert result["actor"] == "trained" and games(result) == games(reference)
+    assert games(json.loads((tmp_path / "avg" / "eval.json").read_text())) != games(reference)
 
 
 def test_a_tiny_hopper_run_trains_evaluates_and_films(tmp_path, capsys):
@@ -323,6 +331,7 @@ def _corrupt_copy(out, tmp_path):
         ("corrupt", "checkpoint 100 cannot be read"),
         ("lane-without-native", "--lane is for --native play"),
         ("seed", "seed=-1 is invalid: must be in [0, 2147483647]"),
+        ("trained-actor", "--trained-actor: run_dir="),
     ],
 )
 def test_evaluate_bad_input_is_one_line(case, message, ddpg_run, tmp_path, capsys):
@@ -334,6 +343,7 @@ def test_evaluate_bad_input_is_one_line(case, message, ddpg_run, tmp_path, capsy
         "episodes": [str(out), "--episodes", "0"],
         "lane-without-native": [str(out), "--lane", "0"],
         "seed": [str(out), "--native", "--seed", "-1"],
+        "trained-actor": [str(out), "--trained-actor"],  # a run without an averaged actor
     }.get(case)
     if case == "no-checkpoint":
         (tmp_path / "fresh").mkdir()

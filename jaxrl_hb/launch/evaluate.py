@@ -1,11 +1,13 @@
-"""CLI: `python -m jaxrl_hb.evaluate RUN_DIR [--step N] [--episodes K] [--no-video]`,
-and `python -m jaxrl_hb.evaluate RUN_DIR|POLICY --native [--lane L]`.
+"""CLI: `python -m jaxrl_hb.evaluate RUN_DIR [--step N] [--episodes K] [--no-video]
+[--trained-actor]`, and `python -m jaxrl_hb.evaluate RUN_DIR|POLICY --native [--lane L]`.
 
 Greedy episodes of every lane from a run's latest (or chosen) checkpoint, and a video of
 one episode. Only the agent is read from the checkpoint (never the replay), and nothing
 the training wrote is touched: results go to RUN_DIR/evaluations/step_<N>/ as eval.json
 and lane<L>.mp4. With the run's own episode count, the returns at the final checkpoint
-are the ones in the run's eval.json (same keys, same games).
+are the ones in the run's eval.json (same keys, same games). `--trained-actor` plays a
+run with an averaged actor (`--actor-average-tau`) through the trained actor instead of
+its average, on the same games, into RUN_DIR/evaluations/step_<N>_trained_actor/.
 
 With `--native` the policy of one lane (or an exported policy) plays gymnasium's own env
 instead (`launch/native.py`): results go to RUN_DIR/evaluations/native_step_<N>_lane<L>/ (or
@@ -36,6 +38,11 @@ def parse_args(argv):
     parser.add_argument("--episodes", type=int, help="episodes per lane (default: the run's)")
     parser.add_argument("--video-lane", type=int, default=0, help="lane to film (default 0)")
     parser.add_argument("--no-video", action="store_true", help="skip the video")
+    parser.add_argument(
+        "--trained-actor",
+        action="store_true",
+        help="for a run with --actor-average-tau: play the trained actor, not its average",
+    )
     parser.add_argument(
         "--native",
         action="store_true",
@@ -68,6 +75,7 @@ class EvalPlan:
     step: int
     video_lane: int | None  # None: no video
     out_dir: str
+    trained_actor: bool = False  # play the trained actor instead of its average
 
 
 def prepare(argv) -> EvalPlan:
@@ -82,6 +90,11 @@ def prepare(argv) -> EvalPlan:
             raise ConfigError(f"episodes={args.episodes} must be >= 1")
         config = dataclasses.replace(config, eval_episodes=args.episodes)
     lanes = tuple(validate_sweep(validate(config)))
+    if args.trained_actor and not getattr(config, "actor_average_tau", 0):
+        raise ConfigError(
+            f"--trained-actor: run_dir={args.run_dir!r} has no averaged actor "
+            "(--actor-average-tau): its greedy policy is the trained actor already"
+        )
     checkpoints = os.path.join(args.run_dir, rundir.CHECKPOINT_DIR)
     steps = checkpoint.finished_steps(checkpoints)
     if not steps:
@@ -105,7 +118,12 @@ def prepare(argv) -> EvalPlan:
         run_dir=args.run_dir,
         step=step,
         video_lane=None if args.no_video else args.video_lane,
-        out_dir=os.path.join(args.run_dir, EVALUATIONS_DIR, f"step_{step}"),
+        out_dir=os.path.join(
+            args.run_dir,
+            EVALUATIONS_DIR,
+            f"step_{step}_trained_actor" if args.trained_actor else f"step_{step}",
+        ),
+        trained_actor=args.trained_actor,
     )
 
 
@@ -144,6 +162,8 @@ def evaluate_run(plan: EvalPlan, say=print) -> dict:
     shared = allocation(config)
     policy = ALGOS[config.algo].build_policy(shared, lanes)
     agent_state = load_agent(policy, lanes, stack_lanes(lanes), plan.run_dir, plan.step)
+    if plan.trained_actor:  # the same program and games, acting as the trained actor
+        agent_state = policy.agent.without_average(agent_state)
     _, eval_keys = lane_keys(lanes)
     say(
         f"evaluating checkpoint {plan.step:,}: {config.eval_episodes} greedy episodes x "
@@ -151,6 +171,8 @@ def evaluate_run(plan: EvalPlan, say=print) -> dict:
     )
     returns, lengths = (np.asarray(x) for x in policy.evaluate(agent_state, eval_keys))
     result = {"checkpoint_step": plan.step, **eval_result(config, lanes, returns, lengths)}
+    if plan.trained_actor:
+        result["actor"] = "trained"
     os.makedirs(plan.out_dir, exist_ok=True)
     if plan.video_lane is not None:
         lane = plan.video_lane

@@ -35,10 +35,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from benchmarks.common import hardware  # noqa: E402
 from jaxrl_hb.analysis.aggregate import bootstrap_ci  # noqa: E402
-from jaxrl_hb.core.errors import (
-    ConfigError,  # noqa: E402
-    OneLineParser,  # noqa: E402
-)
+from jaxrl_hb.core.errors import EXIT_BAD_INPUT, ConfigError, OneLineParser  # noqa: E402
 from jaxrl_hb.launch.export import code_version  # noqa: E402
 from jaxrl_hb.store.metrics import lanes_of, read_metrics  # noqa: E402
 
@@ -326,7 +323,7 @@ def main() -> int:
             raise ConfigError(f"name={args.name!r}: {directory} holds no run to summarize")
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
     if not args.summarize:
         os.makedirs(os.path.dirname(directory), exist_ok=True)
         print(f"training: python -m jaxrl_hb.run {' '.join(run_args)} (progress: {directory}.log)")

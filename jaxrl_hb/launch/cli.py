@@ -133,7 +133,6 @@ def _parse(args: dict) -> tuple[RunConfig | None, str | None, dict]:
     for name, value in overrides.items():
         if name in SWEEPABLE and len(value) == 0:
             raise ConfigError(f"{flag(name)} was given no value")
-    for name, value in overrides.items():
         if isinstance(value, str) and not value.strip():  # e.g. --env "" from an unset variable
             raise ConfigError(f"{flag(name)}={value!r} is invalid: it is empty")
     if preset is not None and not preset.strip():

@@ -380,15 +380,14 @@ def chunk_records(session: Session, chunk_index: int, metrics) -> list[dict]:
     records = [chunk_record(jax.tree.map(lambda x, i=i: x[i], metrics)) for i in range(len(lanes))]
     if config.due("eval_every", chunk_index):
         chunk_keys = jax.vmap(jax.random.fold_in, (0, None))(session.eval_keys, chunk_index)
-        evaluate = session.runtime.policy.evaluate
-        returns, _ = session.host.fetch(evaluate(session.state.agent, chunk_keys))
-        for record, lane_returns in zip(records, returns, strict=True):
-            record["eval_return"] = float(np.mean(lane_returns))
-        without_average = session.runtime.policy.agent.without_average
-        if without_average is not None:  # the same games, played by the trained actor
-            played = evaluate(without_average(session.state.agent), chunk_keys)
-            for record, lane_returns in zip(records, session.host.fetch(played)[0], strict=True):
-                record["eval_return_actor"] = float(np.mean(lane_returns))
+        policy, agent_state = session.runtime.policy, session.state.agent
+        players = {"eval_return": agent_state}
+        if policy.agent.without_average is not None:  # the same games, by the trained actor
+            players["eval_return_actor"] = policy.agent.without_average(agent_state)
+        for key, player in players.items():
+            returns, _ = session.host.fetch(policy.evaluate(player, chunk_keys))
+            for record, lane_returns in zip(records, returns, strict=True):
+                record[key] = float(np.mean(lane_returns))
     wall_time = round(time.perf_counter() - session.start, 3)
     for index, record in enumerate(records):
         if len(lanes) > 1:

@@ -46,9 +46,12 @@ def training_command(config: dict) -> str:
     """The `jaxrl_hb.run` command of this lane's settings that differ from its preset."""
     from jaxrl_hb.launch.config import from_preset, to_json_dict
 
-    # Through JSON, as config.json was written: tuples compare equal to its lists.
+    # The preset on the same env (an env's own defaults, e.g. its physics, are no flags),
+    # through JSON, as config.json was written: tuples compare equal to its lists.
     preset = json.loads(
-        json.dumps(to_json_dict(from_preset(config["preset"], algo=config["algo"])))
+        json.dumps(
+            to_json_dict(from_preset(config["preset"], algo=config["algo"], env=config["env"]))
+        )
     )
     skip = {"out", "force", "resume", "seeds", "seed", "algo", "env", "preset", "total_steps"}
     flags = [

@@ -304,7 +304,8 @@ def test_evaluate_repeats_the_final_eval_and_films_an_episode(ddpg_run, tmp_path
     assert result["lanes"][0]["returns"] == final["returns"]  # same keys, same episodes
     assert result["lanes"][0]["lengths"] == final["lengths"]
     video = result["video"]
-    frames = read_mp4(video["path"])
+    assert video["path"] == "lane0.mp4"  # relative to eval.json's folder
+    frames = read_mp4(str(out / "evaluations" / "step_100" / video["path"]))
     assert len(frames) == video["frames"] == video["length"] == 20  # one frame per step
     assert sorted(os.listdir(out)) == sorted(set(before) | {"evaluations"})  # nothing else
     assert "greedy return" in capsys.readouterr().out

@@ -28,7 +28,7 @@ def replay_final_eval(out, result):
     again = json.loads((out / "evaluations" / "step_96" / "eval.json").read_text())
     assert again["lanes"][0]["returns"] == result["returns"]
     assert again["lanes"][0]["lengths"] == result["lengths"]
-    return again["video"], read_mp4(again["video"]["path"])
+    return again["video"], read_mp4(str(out / "evaluations" / "step_96" / again["video"]["path"]))
 
 
 def test_dqn_run_directory(dqn_run):

@@ -112,6 +112,7 @@ def test_the_native_cli_writes_returns_and_a_video(tmp_path, capsys):
     result = json.loads((tmp_path / "pol" / "native" / "eval.json").read_text())
     assert result["native"] and result["env"] == "hopper" and len(result["returns"]) == 2
     assert result["return_mean"] == pytest.approx(np.mean(result["returns"]))
+    assert result["video"] == "episode0.mp4"  # relative to eval.json's folder
     assert (tmp_path / "pol" / "native" / "episode0.mp4").stat().st_size > 0
     assert "episode 1: return" in capsys.readouterr().out
 

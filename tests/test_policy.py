@@ -61,6 +61,7 @@ def test_export_writes_only_the_actor_and_loads_to_the_same_actions(ddpg_run, tm
         "source": "eval.json",
     }
     assert manifest["code"]["jaxrl_hb"] == jaxrl_hb.__version__
+    assert manifest["source"]["run_dir"] == str(out.absolute())  # outside the working dir
     obs = _probe_obs(7, seed=1)
     from_file = jaxrl_hb.load_policy(tmp_path / "pol")
     from_run = jaxrl_hb.load_policy(out)
@@ -227,3 +228,13 @@ def test_the_python_api_trains_a_sweep_and_returns_its_policies(tmp_path):
     assert "gamma=1.5 is invalid" in _error(jaxrl_hb.train, env="probe", gamma=1.5)
     assert "does not know" in _error(jaxrl_hb.train, env="probe", no_such_setting=1)
     assert not (tmp_path / "never").exists()
+
+
+def test_a_manifest_records_a_run_under_the_working_directory_relative_to_it(
+    tmp_path, monkeypatch
+):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "runs" / "a").mkdir(parents=True)
+    assert export.recorded_path("runs/a") == "runs/a"
+    assert export.recorded_path(str(tmp_path / "runs" / "a")) == "runs/a"
+    assert export.recorded_path(str(tmp_path.parent)) == str(tmp_path.parent)

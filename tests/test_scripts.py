@@ -2,6 +2,7 @@
 `python experiments/<name>/run.py`) from any directory, without PYTHONPATH, and refuse
 bad input in one line before they train or touch a result."""
 
+import json
 import os
 import subprocess
 import sys
@@ -56,3 +57,22 @@ def test_the_learning_benchmark_refuses_bad_flags_and_keeps_the_finished_summary
     kept = ["learning_ddpg", "learning_ddpg_finished.json"]
     assert sorted(p.name for p in results.iterdir()) == kept
     assert os.listdir(results / "learning_ddpg") == ["finished"]  # no .log, no new run
+
+
+def test_a_shipped_agent_s_command_names_only_what_differs_from_its_preset_on_its_env():
+    sys.path.insert(0, os.path.join(ROOT, "scripts"))
+    try:
+        from ship_pretrained import training_command
+    finally:
+        sys.path.remove(os.path.join(ROOT, "scripts"))
+    from jaxrl_hb.launch.config import from_preset, to_json_dict
+
+    config = to_json_dict(
+        from_preset("default", algo="ddpg", env="halfcheetah", seed=1, actor_average_tau=0.005)
+    )
+    config = json.loads(json.dumps(config))  # as a manifest holds it
+    assert config["physics"] == "euler-4iter"  # HalfCheetah's own default: no flag
+    assert training_command(config) == (
+        "python -m jaxrl_hb.run --algo ddpg --env halfcheetah --preset default "
+        f"--total-steps {config['total_steps']} --seed 1 --actor-average-tau 0.005"
+    )

@@ -179,7 +179,8 @@ def evaluate_run(plan: EvalPlan, say=print) -> dict:
         video = policy.record(agent_state, lane, eval_keys[lane])
         path = write_mp4(video.frames, os.path.join(plan.out_dir, f"lane{lane}.mp4"), video.fps)
         result["video"] = {
-            "path": path,
+            # relative to eval.json's folder: the record stays true where the folder is moved
+            "path": os.path.basename(path),
             "lane": lane,
             "return": video.score,
             "length": video.length,
@@ -239,7 +240,8 @@ def evaluate_native_cli(args, say=print) -> dict:
     os.makedirs(out_dir, exist_ok=True)
     if played[0].frames is not None:
         path = os.path.join(out_dir, "episode0.mp4")
-        result["video"] = write_mp4(played[0].frames, path, played[0].fps)
+        # relative to eval.json's folder, as the run evaluation's video
+        result["video"] = os.path.basename(write_mp4(played[0].frames, path, played[0].fps))
     rundir.write_json(os.path.join(out_dir, rundir.EVAL_FILE), result)
     for index, episode in enumerate(played):
         say(f"episode {index}: return {episode.score:.1f}, {episode.length} steps")

@@ -45,6 +45,13 @@ def code_version() -> dict:
     return {"jaxrl_hb": jaxrl_hb.__version__, "commit": commit or None}
 
 
+def recorded_path(path: str) -> str:
+    """`path` as a manifest records it: relative to the working directory when it lies
+    under it (a repository's own runs stay readable on any clone), else absolute."""
+    relative = os.path.relpath(os.path.abspath(path))
+    return os.path.abspath(path) if relative.startswith(os.pardir) else relative
+
+
 def measured_return(run_dir: str, step: int, lane: int) -> dict | None:
     """What the run measured of this lane at `step`: its final evaluation (eval.json)
     if `step` is the run's end, else the periodic evaluation logged at `step`."""
@@ -109,7 +116,7 @@ def export(
         "spec": spec.to_json(),
         "config": to_json_dict(source.lane_config),
         "code": code_version(),
-        "source": {"run_dir": os.path.abspath(run_dir), "lane": lane, "step": source.step},
+        "source": {"run_dir": recorded_path(run_dir), "lane": lane, "step": source.step},
         "measured_return": measured_return(run_dir, source.step, lane),
         "leaves": {path: [str(x.dtype), list(x.shape)] for path, x in leaves.items()},
         "weights_dtype": "float16" if float16 else "float32",

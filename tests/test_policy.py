@@ -230,9 +230,7 @@ def test_the_python_api_trains_a_sweep_and_returns_its_policies(tmp_path):
     assert not (tmp_path / "never").exists()
 
 
-def test_a_manifest_records_a_run_under_the_working_directory_relative_to_it(
-    tmp_path, monkeypatch
-):
+def test_a_manifest_records_a_run_under_the_working_directory_relative_to_it(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "runs" / "a").mkdir(parents=True)
     assert export.recorded_path("runs/a") == "runs/a"

@@ -236,3 +236,5 @@ def test_a_manifest_records_a_run_under_the_working_directory_relative_to_it(tmp
     assert export.recorded_path("runs/a") == "runs/a"
     assert export.recorded_path(str(tmp_path / "runs" / "a")) == "runs/a"
     assert export.recorded_path(str(tmp_path.parent)) == str(tmp_path.parent)
+    (tmp_path / "..runs").mkdir()  # a name that starts with "..", inside
+    assert export.recorded_path(str(tmp_path / "..runs")) == "..runs"

@@ -49,7 +49,8 @@ def recorded_path(path: str) -> str:
     """`path` as a manifest records it: relative to the working directory when it lies
     under it (a repository's own runs stay readable on any clone), else absolute."""
     relative = os.path.relpath(os.path.abspath(path))
-    return os.path.abspath(path) if relative.startswith(os.pardir) else relative
+    outside = relative == os.pardir or relative.startswith(os.pardir + os.sep)
+    return os.path.abspath(path) if outside else relative
 
 
 def measured_return(run_dir: str, step: int, lane: int) -> dict | None:

@@ -301,25 +301,34 @@ def test_refresh_rewrites_a_table_of_an_older_header(tmp_path):
 def test_run_all_adds_seeds_to_kept_records_in_their_own_run_directories(
     tmp_path, monkeypatch, capsys
 ):
-    """--seeds 2 on the committed long records: dqn_memory holds seed 0 and trains seed 1
-    in a directory of its own; dqn_baseline holds both (the runner says so); neither is
-    skipped as kept."""
+    """--seeds on the committed long records, whatever count they hold: as many as the
+    record holds trains nothing (the runner says so); one more trains that seed alone in a
+    directory of its own; an experiment that reuses the baseline's lanes is told to add
+    the seed to the baseline first. None is skipped as kept."""
     from jaxrl_hb.launch import train
 
     run_all = load_run_all()
+    baseline_record = experiment.record_dir(os.path.join(ROOT, "dqn_baseline", "figures"), "long")
+    held = experiment.load_run_config(baseline_record, "the kept record").seeds
     trained = []  # the training CLI's argv; its exit status 3 stops the chain there
     monkeypatch.setattr(train, "main", lambda argv: trained.append(argv) or 3)
     monkeypatch.chdir(tmp_path)
-    assert run_all.main(["--budget", "long", "--seeds", "2", "dqn_baseline"]) == 0
-    assert trained == []  # both seeds are in its kept record
-    assert "holds 2 seeds per value: nothing to train" in capsys.readouterr().out
-    assert run_all.main(["--budget", "long", "--seeds", "2", "dqn_memory"]) == 3
+    assert run_all.main(["--budget", "long", "--seeds", str(held), "dqn_baseline"]) == 0
+    assert trained == []  # all its seeds are in its kept record
+    assert f"holds {held} seeds per value: nothing to train" in capsys.readouterr().out
+    assert run_all.main(["--budget", "long", "--seeds", str(held + 1), "dqn_baseline"]) == 3
     [argv] = trained
-    assert argv[argv.index("--seeds") + 1 : argv.index("--seeds") + 4] == ["1", "--seed", "1"]
+    at = argv.index("--seeds")
+    assert argv[at + 1 : at + 4] == ["1", "--seed", str(held)]
     assert argv[argv.index("--out") + 1] == os.path.join(
-        "runs", "experiments", "dqn_memory-long-seeds1-1"
+        "runs", "experiments", f"dqn_baseline-long-seeds{held}-{held}"
     )
     assert "skipped" not in capsys.readouterr().out
+    assert run_all.main(["--budget", "long", "--seeds", str(held + 1), "dqn_memory"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "add them to it first" in err
+    assert f"python experiments/dqn_baseline/run.py --budget long --seeds {held + 1}" in err
+    assert len(trained) == 1  # refused before training
     with pytest.raises(SystemExit):
         run_all.main(["--budget", "long", "--seeds", "0", "dqn_memory"])
     assert "--seeds 0 is invalid" in capsys.readouterr().err

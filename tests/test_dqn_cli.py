@@ -57,9 +57,13 @@ def test_dqn_run_directory(dqn_run):
     assert sorted(os.listdir(out / "videos")) == ["step_48.mp4", "step_96.mp4"]
 
 
-def test_dqn_evaluate_replays_the_final_eval_and_resume_continues(dqn_run, tmp_path):
+def test_dqn_evaluate_replays_the_final_eval_and_resume_continues(dqn_run, tmp_path, capsys):
     run, _, proc = dqn_run
     assert proc.returncode == 0, proc.stderr[-3000:]
+    # A Q-network has no actor to evaluate instead of an average: one line, exit 2.
+    assert evaluate.main([str(run), "--trained-actor"]) == 2
+    err = capsys.readouterr().err
+    assert err == f"error: --trained-actor: run_dir={str(run)!r} is a DQN run: it has no actor\n"
     out = tmp_path / "run"
     shutil.copytree(run, out)
     result = json.loads((out / "eval.json").read_text())

@@ -90,7 +90,11 @@ def prepare(argv) -> EvalPlan:
             raise ConfigError(f"episodes={args.episodes} must be >= 1")
         config = dataclasses.replace(config, eval_episodes=args.episodes)
     lanes = tuple(validate_sweep(validate(config)))
-    if args.trained_actor and not getattr(config, "actor_average_tau", 0):
+    if args.trained_actor and config.algo == "dqn":
+        raise ConfigError(
+            f"--trained-actor: run_dir={args.run_dir!r} is a DQN run: it has no actor"
+        )
+    if args.trained_actor and not config.actor_average_tau:
         raise ConfigError(
             f"--trained-actor: run_dir={args.run_dir!r} has no averaged actor "
             "(--actor-average-tau): its greedy policy is the trained actor already"

@@ -48,9 +48,10 @@ def code_version() -> dict:
 def recorded_path(path: str) -> str:
     """`path` as a manifest records it: relative to the working directory when it lies
     under it (a repository's own runs stay readable on any clone), else absolute."""
-    relative = os.path.relpath(os.path.abspath(path))
+    absolute = os.path.abspath(path)
+    relative = os.path.relpath(absolute)
     outside = relative == os.pardir or relative.startswith(os.pardir + os.sep)
-    return os.path.abspath(path) if outside else relative
+    return absolute if outside else relative
 
 
 def measured_return(run_dir: str, step: int, lane: int) -> dict | None:

@@ -63,7 +63,7 @@ def test_dqn_evaluate_replays_the_final_eval_and_resume_continues(dqn_run, tmp_p
     # A Q-network has no actor to evaluate instead of an average: one line, exit 2.
     assert evaluate.main([str(run), "--trained-actor"]) == 2
     err = capsys.readouterr().err
-    assert err == f"error: --trained-actor: run_dir={str(run)!r} is a DQN run: it has no actor\n"
+    assert err == f"error: --trained-actor: run_dir={str(run)!r} is a dqn run: it has no actor\n"
     out = tmp_path / "run"
     shutil.copytree(run, out)
     result = json.loads((out / "eval.json").read_text())

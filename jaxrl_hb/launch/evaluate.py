@@ -90,9 +90,9 @@ def prepare(argv) -> EvalPlan:
             raise ConfigError(f"episodes={args.episodes} must be >= 1")
         config = dataclasses.replace(config, eval_episodes=args.episodes)
     lanes = tuple(validate_sweep(validate(config)))
-    if args.trained_actor and config.algo == "dqn":
-        raise ConfigError(
-            f"--trained-actor: run_dir={args.run_dir!r} is a DQN run: it has no actor"
+    if args.trained_actor and not hasattr(config, "actor_average_tau"):
+        raise ConfigError(  # an algorithm without an actor (a Q-network's greedy policy)
+            f"--trained-actor: run_dir={args.run_dir!r} is a {config.algo} run: it has no actor"
         )
     if args.trained_actor and not config.actor_average_tau:
         raise ConfigError(

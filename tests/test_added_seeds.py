@@ -98,18 +98,19 @@ def test_what_seeds_to_add_trains_for_each_kept_record(tmp_path):
 
 def test_added_seeds_of_a_reused_baseline_must_be_in_its_record():
     """dqn_gamma's long budget takes gamma=0.99 from dqn_baseline's kept long record,
-    which holds seeds 0 and 1: seed 1 can be added to dqn_gamma, seed 2 not yet."""
+    which holds seeds 0..last: seed `last` can be added to dqn_gamma, `last + 1` not yet."""
     folder = os.path.join(EXPERIMENTS, "dqn_gamma")
     spec = load_spec(folder)
-    one_more = run_argv(spec, "long", "out", 1, 1)
-    record = baseline_source(folder, spec, "long", one_more)
+    baseline = os.path.join(EXPERIMENTS, "dqn_baseline", "figures", "long_run")
+    last = load_run_config(baseline, "the kept record").seeds - 1
+    record = baseline_source(folder, spec, "long", run_argv(spec, "long", "out", 1, last))
     assert record.endswith(os.path.join("dqn_baseline", "figures", "long_run"))
     with pytest.raises(
         ConfigError,
-        match=r"has seeds 0..1, this budget needs 1..2; add them to it first: "
-        r"python experiments/dqn_baseline/run.py --budget long --seeds 3",
+        match=rf"has seeds 0..{last}, this budget needs {last}..{last + 1}; add them to it "
+        rf"first: python experiments/dqn_baseline/run.py --budget long --seeds {last + 2}",
     ):
-        baseline_source(folder, spec, "long", run_argv(spec, "long", "out", 2, 1))
+        baseline_source(folder, spec, "long", run_argv(spec, "long", "out", 2, last))
 
 
 def test_a_bad_seed_count_gets_one_line_and_exit_2(capsys):

@@ -56,9 +56,12 @@ def test_a_baseline_of_other_settings_or_none_at_all_is_refused_before_training(
         match=r"its long run is not this sweep's gamma=0.99 lane .*differs in total_steps\)",
     ):
         baseline_source(GAMMA, changed, "long", run_argv(changed, "long", "out"))
+    held = load_run_config(
+        os.path.join(EXPERIMENTS, "dqn_baseline", "figures", "long_run"), "the kept record"
+    ).seeds
     more_seeds = copy.deepcopy(spec)
-    more_seeds["budgets"]["long"]["seeds"] = 3  # the kept run has seeds 0 and 1
-    with pytest.raises(ConfigError, match="has seeds 0..1, this budget needs 0..2"):
+    more_seeds["budgets"]["long"]["seeds"] = held + 1  # one more than the kept run has
+    with pytest.raises(ConfigError, match=f"has seeds 0..{held - 1}, this budget needs 0..{held}"):
         baseline_source(GAMMA, more_seeds, "long", run_argv(more_seeds, "long", "out"))
     elsewhere = tmp_path / "dqn_gamma"  # an experiment whose sibling dqn_baseline never ran
     elsewhere.mkdir()

@@ -1,6 +1,8 @@
 """Small builders shared by tests: tiny CLI runs, a DDPG loop on the probe env that
 compiles in seconds, a trace counter and a TensorBoard reader."""
 
+import os
+
 import jax
 import jax.numpy as jnp
 
@@ -269,3 +271,16 @@ def write_record_run(path, argv, lanes):
     with open(path / rundir.EVAL_FILE, "w") as f:
         json.dump({"env_steps": 100 * len(lanes[0][1]), "episodes": 4, "lanes": entries}, f)
     return path
+
+
+KEPT_DQN_BASELINE = os.path.join(
+    os.path.dirname(__file__), "..", "experiments", "dqn_baseline", "figures", "long_run"
+)
+
+
+def kept_seeds(record: str = KEPT_DQN_BASELINE) -> int:
+    """How many seeds per value a committed experiment record holds (dqn_baseline's long
+    one by default), for tests that must not break when seeds are added to it."""
+    from jaxrl_hb.launch.config import load_run_config
+
+    return load_run_config(record, "the kept record").seeds

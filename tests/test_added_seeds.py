@@ -22,7 +22,7 @@ from jaxrl_hb.launch.config import ConfigError, load_run_config
 from jaxrl_hb.store import rundir
 from jaxrl_hb.store.metrics import read_metrics
 
-from helpers import write_record_run
+from helpers import kept_seeds, write_record_run
 
 EXPERIMENTS = os.path.join(os.path.dirname(__file__), "..", "experiments")
 DDPG_GAMMA = os.path.join(EXPERIMENTS, "ddpg_gamma")
@@ -101,8 +101,7 @@ def test_added_seeds_of_a_reused_baseline_must_be_in_its_record():
     which holds seeds 0..last: seed `last` can be added to dqn_gamma, `last + 1` not yet."""
     folder = os.path.join(EXPERIMENTS, "dqn_gamma")
     spec = load_spec(folder)
-    baseline = os.path.join(EXPERIMENTS, "dqn_baseline", "figures", "long_run")
-    last = load_run_config(baseline, "the kept record").seeds - 1
+    last = kept_seeds() - 1
     record = baseline_source(folder, spec, "long", run_argv(spec, "long", "out", 1, last))
     assert record.endswith(os.path.join("dqn_baseline", "figures", "long_run"))
     with pytest.raises(

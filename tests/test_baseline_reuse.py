@@ -25,7 +25,7 @@ from jaxrl_hb.launch.config import ConfigError, load_run_config
 from jaxrl_hb.store import rundir
 from jaxrl_hb.store.metrics import read_metrics
 
-from helpers import write_record_run
+from helpers import kept_seeds, write_record_run
 
 EXPERIMENTS = os.path.join(os.path.dirname(__file__), "..", "experiments")
 GAMMA = os.path.join(EXPERIMENTS, "dqn_gamma")
@@ -56,9 +56,7 @@ def test_a_baseline_of_other_settings_or_none_at_all_is_refused_before_training(
         match=r"its long run is not this sweep's gamma=0.99 lane .*differs in total_steps\)",
     ):
         baseline_source(GAMMA, changed, "long", run_argv(changed, "long", "out"))
-    held = load_run_config(
-        os.path.join(EXPERIMENTS, "dqn_baseline", "figures", "long_run"), "the kept record"
-    ).seeds
+    held = kept_seeds()
     more_seeds = copy.deepcopy(spec)
     more_seeds["budgets"]["long"]["seeds"] = held + 1  # one more than the kept run has
     with pytest.raises(ConfigError, match=f"has seeds 0..{held - 1}, this budget needs 0..{held}"):

@@ -29,6 +29,8 @@ from experiments.runner.experiment import (
 from jaxrl_hb.launch.cli import parse_args
 from jaxrl_hb.launch.config import lanes, to_json_dict, validate, validate_sweep
 
+from helpers import kept_seeds
+
 # Runs the CLI end to end (subprocesses or whole runs): `-m "not slow"` skips it.
 pytestmark = pytest.mark.slow
 
@@ -308,8 +310,7 @@ def test_run_all_adds_seeds_to_kept_records_in_their_own_run_directories(
     from jaxrl_hb.launch import train
 
     run_all = load_run_all()
-    baseline_record = experiment.record_dir(os.path.join(ROOT, "dqn_baseline", "figures"), "long")
-    held = experiment.load_run_config(baseline_record, "the kept record").seeds
+    held = kept_seeds()
     trained = []  # the training CLI's argv; its exit status 3 stops the chain there
     monkeypatch.setattr(train, "main", lambda argv: trained.append(argv) or 3)
     monkeypatch.chdir(tmp_path)

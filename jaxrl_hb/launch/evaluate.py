@@ -90,15 +90,16 @@ def prepare(argv) -> EvalPlan:
             raise ConfigError(f"episodes={args.episodes} must be >= 1")
         config = dataclasses.replace(config, eval_episodes=args.episodes)
     lanes = tuple(validate_sweep(validate(config)))
-    if args.trained_actor and not hasattr(config, "actor_average_tau"):
-        raise ConfigError(  # an algorithm without an actor (a Q-network's greedy policy)
-            f"--trained-actor: run_dir={args.run_dir!r} is a {config.algo} run: it has no actor"
-        )
-    if args.trained_actor and not config.actor_average_tau:
-        raise ConfigError(
-            f"--trained-actor: run_dir={args.run_dir!r} has no averaged actor "
-            "(--actor-average-tau): its greedy policy is the trained actor already"
-        )
+    if args.trained_actor:
+        if not hasattr(config, "actor_average_tau"):  # a Q-network's greedy policy
+            raise ConfigError(
+                f"--trained-actor: run_dir={args.run_dir!r} is a {config.algo} run: it has no actor"
+            )
+        if not config.actor_average_tau:
+            raise ConfigError(
+                f"--trained-actor: run_dir={args.run_dir!r} has no averaged actor "
+                "(--actor-average-tau): its greedy policy is the trained actor already"
+            )
     checkpoints = os.path.join(args.run_dir, rundir.CHECKPOINT_DIR)
     steps = checkpoint.finished_steps(checkpoints)
     if not steps:

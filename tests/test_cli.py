@@ -167,6 +167,12 @@ BAD_INPUTS = [
     (["--reset-every", "1000"], "reset-every"),  # DQN only
     (["--algo", "dqn", "--train-updates", "0"], "train-updates=0 is invalid"),
     (["--train-updates", "2"], "train-updates"),  # DQN only
+    (["--algo", "dqn", "--weight-decay", "-0.1"], "weight-decay=-0.1 is invalid"),
+    (["--algo", "dqn", "--reset-every", "9", "--encoder-keep", "1.5"], "encoder-keep=1.5 is"),
+    (
+        ["--algo", "dqn", "--encoder-keep", "0.5"],
+        "encoder-keep=0.5 is invalid: must be 1 unless reset-every is set",
+    ),
     (["--total-steps", "0"], "total-steps=0"),
     (["--batch-size", "0"], "batch-size=0"),
     (["--memory-size", "-5"], "memory-size=-5"),

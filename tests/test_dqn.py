@@ -128,26 +128,41 @@ class TinyConvQ(nn.Module):
         return nn.Dense(3)(x)
 
 
-def test_a_reset_draws_the_dense_layers_afresh_and_keeps_the_encoder():
-    net, obs = TinyConvQ(), jax.random.uniform(jax.random.key(0), (5, 6, 6, 2))
-    batch = Transition(
+def _tiny_batch() -> Transition:
+    """A fixed batch of 5 TinyConvQ transitions [5, 6, 6, 2] with 3 actions."""
+    obs = jax.random.uniform(jax.random.key(0), (5, 6, 6, 2))
+    return Transition(
         obs=obs,
         action=jnp.array([0, 1, 2, 0, 1]),
         reward=jnp.arange(5.0),
         next_obs=obs[::-1],
         terminated=jnp.array([False, True, False, False, True]),
     )
+
+
+def _three_updates(**settings):
+    """(plain, other, fresh): TinyConvQ's state after 3 jitted updates on `_tiny_batch`
+    from the same init and keys, by a plain DQN and by one built with `settings`, and the
+    draw a reset at the third update takes. Asserts the first two updates are the same,
+    bit for bit, when `settings` reset at update 3."""
+    net, batch = TinyConvQ(), _tiny_batch()
+    obs = batch.obs
     hp = dqn_hparams(lr=0.01)
-    plain, resetting = (make_dqn(net, obs[0], 3, reset_every=n) for n in (0, 3))
+    plain, other = make_dqn(net, obs[0], 3), make_dqn(net, obs[0], 3, **settings)
     state = plain.init(jax.random.key(1), hp)
     a, b = state, state
     for n in range(1, 4):
         key = jax.random.key(10 + n)
         a, _ = jax.jit(plain.update)(a, batch, hp, key)
-        b, _ = jax.jit(resetting.update)(b, batch, hp, key)
-        if n < 3:  # no reset yet: the same update, bit for bit
+        b, _ = jax.jit(other.update)(b, batch, hp, key)
+        if n < 3 and settings.get("reset_every") == 3:  # no reset yet: the same update
             assert all(jax.tree.leaves(jax.tree.map(np.array_equal, a, b)))
     fresh = net.init(jax.random.fold_in(key, RESET_STREAM), obs[:1])["params"]
+    return a, b, fresh
+
+
+def test_a_reset_draws_the_dense_layers_afresh_and_keeps_the_encoder():
+    a, b, fresh = _three_updates(reset_every=3)
     kept, got = a.params["params"], b.params["params"]
     assert sorted(got) == ["Conv_0", "Dense_0", "Dense_1"]
     # the encoder has all three updates; the dense layers are a fresh draw
@@ -161,6 +176,40 @@ def test_a_reset_draws_the_dense_layers_afresh_and_keeps_the_encoder():
     assert all(float(jnp.abs(x).max()) == 0 for x in jax.tree.leaves(adam.mu))
     assert int(b.updates) == 3
     assert all(jax.tree.leaves(jax.tree.map(np.array_equal, b.target_params, a.target_params)))
+
+
+def test_a_shrinking_reset_moves_the_encoder_towards_a_fresh_draw():
+    """encoder_keep 0.25: the encoder becomes 0.25 * its trained weights + 0.75 * the
+    fresh draw's; the dense layers are the fresh draw's, as with a plain reset."""
+    a, b, fresh = _three_updates(reset_every=3, encoder_keep=0.25)
+    trained, got = a.params["params"], b.params["params"]
+    for leaf in ("kernel", "bias"):
+        want = 0.25 * trained["Conv_0"][leaf] + 0.75 * fresh["Conv_0"][leaf]
+        np.testing.assert_allclose(got["Conv_0"][leaf], want, rtol=1e-6, atol=1e-7)
+    assert not np.allclose(got["Conv_0"]["kernel"], trained["Conv_0"]["kernel"])
+    np.testing.assert_array_equal(got["Dense_1"]["kernel"], fresh["Dense_1"]["kernel"])
+
+
+def test_weight_decay_takes_lr_times_decay_times_params_off_each_update():
+    """Three updates with decay 0.5 at lr 0.01, against the plain ones: Adam's step is the
+    same function of the gradients, so the difference is the decay's alone. With zero
+    decay the update is the plain one, bit for bit."""
+    a, b, _ = _three_updates(weight_decay=0.0)
+    assert all(jax.tree.leaves(jax.tree.map(np.array_equal, a, b)))
+    # One update from a shared state, so the only difference is the decay term.
+    net, batch = TinyConvQ(), _tiny_batch()
+    obs = batch.obs
+    hp, key = dqn_hparams(lr=0.01), jax.random.key(3)
+    plain, decaying = make_dqn(net, obs[0], 3), make_dqn(net, obs[0], 3, weight_decay=0.5)
+    start = plain.init(jax.random.key(1), hp)
+    p, _ = plain.update(start, batch, hp, key)
+    d, _ = decaying.update(start, batch, hp, key)
+    want = jax.tree.map(lambda new, old: new - 0.01 * 0.5 * old, p.params, start.params)
+    for got, expected in zip(jax.tree.leaves(d.params), jax.tree.leaves(want), strict=True):
+        np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-7)
+    # Adam's moments see the gradients only, not the decay
+    for x, y in zip(jax.tree.leaves(d.opt_state), jax.tree.leaves(p.opt_state), strict=True):
+        np.testing.assert_array_equal(x, y)
 
 
 def test_nature_network_in_bfloat16_keeps_float32_params_and_outputs(dueling=True):

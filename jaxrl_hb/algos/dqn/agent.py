@@ -8,7 +8,10 @@ With an n-step replay, r is the sampled discounted n-step return and the batch's
 The target network Q' is a copy of Q refreshed every `target_update_every` updates.
 With `reset_every` > 0 the Q-network's dense layers are drawn afresh every that many
 updates and Adam's state restarts, while the convolutional encoder keeps its weights
-(the last-layer resets of Nikishin et al. 2022, against the primacy bias).
+(the last-layer resets of Nikishin et al. 2022, against the primacy bias) or, with
+`encoder_keep` < 1, moves that far towards a fresh draw (BBF's shrink and perturb,
+Schwarzer et al. 2023). `weight_decay` > 0 adds AdamW's decoupled decay
+(Loshchilov and Hutter 2019): every update also subtracts lr * weight_decay * params.
 Actions are epsilon-greedy, epsilon falling linearly from `epsilon_start` to
 `epsilon_end` over the first `explore_steps` env steps (the paper: 1 -> 0.1 over 800k).
 """
@@ -81,9 +84,17 @@ def td_target(batch: Transition, next_q: chex.Array, gamma: chex.Array) -> chex.
     return jax.lax.stop_gradient(batch.reward + batch.discount * next_q)
 
 
-def apply_gradients(state: DQNState, grads, hparams: HParams) -> DQNState:
-    """One Adam step at hparams.lr; the target takes the params every target_update_every."""
+def apply_gradients(
+    state: DQNState, grads, hparams: HParams, weight_decay: float = 0.0
+) -> DQNState:
+    """One Adam step at hparams.lr; the target takes the params every target_update_every.
+
+    weight_decay: AdamW's decoupled decay, a constant (0: none, and no op is added), so
+    each update also subtracts lr * weight_decay * params from every parameter.
+    """
     updates, opt_state = _adam.update(grads, state.opt_state)
+    if weight_decay:
+        updates = jax.tree.map(lambda u, p: u + weight_decay * p, updates, state.params)
     params = optax.apply_updates(state.params, apply_lr(updates, hparams.lr))
     count = state.updates + 1
     refresh = count % hparams.target_update_every == 0
@@ -105,13 +116,25 @@ def is_encoder(module_name: str) -> bool:
     return module_name.startswith("Conv")
 
 
-def reset_dense_layers(params: PyTree, fresh: PyTree) -> PyTree:
-    """params with every top-level module but the encoder's (`is_encoder`) from `fresh`.
+def reset_dense_layers(params: PyTree, fresh: PyTree, encoder_keep: float = 1.0) -> PyTree:
+    """params with every top-level module but the encoder's (`is_encoder`) from `fresh`,
+    and the encoder's as encoder_keep * its own + (1 - encoder_keep) * fresh's (1: kept
+    as it is, bit for bit; BBF's shrink and perturb takes 0.5).
 
     params, fresh: flax variable trees {"params": {module name: subtree}} of one network.
     """
-    layers = params["params"]
-    kept = {name: layers[name] if is_encoder(name) else fresh["params"][name] for name in layers}
+    layers, drawn = params["params"], fresh["params"]
+
+    def encoder(name):
+        if encoder_keep == 1.0:
+            return layers[name]
+        return jax.tree.map(
+            lambda old, new: encoder_keep * old + (1.0 - encoder_keep) * new,
+            layers[name],
+            drawn[name],
+        )
+
+    kept = {name: encoder(name) if is_encoder(name) else drawn[name] for name in layers}
     return {**params, "params": kept}
 
 
@@ -123,6 +146,8 @@ def make_dqn(
     augment: Callable | None = None,
     shared_target: bool = False,
     reset_every: int = 0,
+    encoder_keep: float = 1.0,
+    weight_decay: float = 0.0,
 ):
     """Build DQN's pure functions for a Q-network mapping obs [..., *obs_shape] -> [..., A].
 
@@ -139,6 +164,9 @@ def make_dqn(
     on CPU it costs 1.02x per update for one lane and 1.10x for two unrolled lanes; a
     lane vmap turns it into a select that draws fresh layers on every update, 1.3-1.4x
     there (`benchmarks/cnn_update.py --reset-every`).
+    encoder_keep: at a reset the encoder becomes encoder_keep * its weights +
+    (1 - encoder_keep) * the fresh draw's (`reset_dense_layers`); 1: kept.
+    weight_decay: AdamW's decoupled decay per update (`apply_gradients`); 0: none.
     """
 
     def init(key: chex.PRNGKey, hparams: HParams) -> DQNState:
@@ -176,7 +204,7 @@ def make_dqn(
         (loss, q), grads = jax.value_and_grad(td_loss, has_aux=True)(
             state.params, q_network, batch, target_q
         )
-        state = apply_gradients(state, grads, hparams)
+        state = apply_gradients(state, grads, hparams, weight_decay)
         if reset_every:
             state = jax.lax.cond(
                 state.updates % reset_every == 0,
@@ -187,7 +215,8 @@ def make_dqn(
         return state, {"loss": loss, "q_mean": jnp.mean(q)}
 
     def reset(state: DQNState, key: chex.PRNGKey) -> DQNState:
-        params = reset_dense_layers(state.params, q_network.init(key, obs_example[None]))
+        fresh = q_network.init(key, obs_example[None])
+        params = reset_dense_layers(state.params, fresh, encoder_keep)
         return state.replace(params=params, opt_state=_adam.init(params))
 
     return Agent(

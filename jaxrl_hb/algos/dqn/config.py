@@ -59,6 +59,18 @@ class DQNSettings:
         "restarted, the conv encoder kept (0: never)",
         check=at_least(0, "0 (never) or a positive number of updates"),
     )
+    encoder_keep: float = setting(
+        1.0,
+        "at a reset, the share of its weights the conv encoder keeps; the rest is a "
+        "fresh draw (shrink and perturb; 1: kept, BBF: 0.5)",
+        check=in_range(0, 1),
+    )
+    weight_decay: float = setting(
+        0.0,
+        "decoupled weight decay: every update also takes lr * weight-decay * params "
+        "off the parameters (AdamW; 0: none, BBF: 0.1)",
+        check=at_least(0),
+    )
     fire_on_life_loss: bool = setting(
         True, "press FIRE on the step after a life is lost (serves the next ball)"
     )
@@ -183,6 +195,8 @@ def env_steps_per_chunk(config) -> int:
 def validate(config) -> None:
     """Raise ConfigError naming the first bad relation between DQN fields, or a shared
     field DQN cannot take (each field's own check has run: `fields.check_fields`)."""
+    if config.encoder_keep != 1.0 and not config.reset_every:
+        reject(config, "encoder_keep", "1 unless reset-every is set (the share is kept at a reset)")
     big = max(config.num_envs, config.train_frequency)
     small = min(config.num_envs, config.train_frequency)
     if big % small:

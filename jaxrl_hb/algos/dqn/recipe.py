@@ -108,6 +108,8 @@ def build_agent(config):
         shared_target=config.target_update_every == 1
         and "target_update_every" not in dict(config.sweep),
         reset_every=config.reset_every,
+        encoder_keep=config.encoder_keep,
+        weight_decay=config.weight_decay,
     )
 
 

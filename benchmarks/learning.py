@@ -292,7 +292,8 @@ def training_args(args, extra: list[str], directory: str) -> list[str]:
     ]
 
 
-def main() -> int:
+def build_parser() -> OneLineParser:
+    """This benchmark's own flags; any other flag is passed on to `jaxrl_hb.run`."""
     parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--algo", choices=sorted(ENV_OF), default="ddpg")
     parser.add_argument(
@@ -314,7 +315,11 @@ def main() -> int:
         )
     parser.add_argument("--resume", action="store_true", help="continue the run to --total-steps")
     parser.add_argument("--summarize", action="store_true")
-    args, extra = parser.parse_known_args()
+    return parser
+
+
+def main() -> int:
+    args, extra = build_parser().parse_known_args()
     directory = run_dir(args.algo, args.name)
     try:
         if not args.summarize:

@@ -59,6 +59,20 @@ def test_the_learning_benchmark_refuses_bad_flags_and_keeps_the_finished_summary
     assert os.listdir(results / "learning_ddpg") == ["finished"]  # no .log, no new run
 
 
+def test_the_learning_benchmark_passes_a_run_flag_that_starts_like_its_own_on_to_the_run():
+    # `--seed` is a prefix of the benchmark's `--seeds`: read as an abbreviation it would
+    # set the lane count and train seed 0 instead of the seed asked for.
+    from benchmarks import learning
+
+    args, extra = learning.build_parser().parse_known_args(
+        ["--algo", "dqn", "--name", "s1", "--seeds", "1", "--seed", "1"]
+    )
+    assert args.seeds == 1 and extra == ["--seed", "1"]
+    run_args = learning.training_args(args, extra, "runs/s1")
+    assert run_args[run_args.index("--seeds") + 1] == "1"
+    assert run_args[-2:] == ["--seed", "1"]
+
+
 def test_a_shipped_agent_s_command_names_only_what_differs_from_its_preset_on_its_env():
     sys.path.insert(0, os.path.join(ROOT, "scripts"))
     try:

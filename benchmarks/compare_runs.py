@@ -74,12 +74,25 @@ def step_means(group: dict, steps: list[int]) -> list[float]:
     return [float(np.mean([curve[s] for curve in group["curves"]])) for s in steps]
 
 
+def finite_or_none(values) -> list:
+    """values with each infinite bound (a 1-seed group has no interval) as None, which
+    JSON writes as null where it would write the non-standard `Infinity`."""
+    return [float(v) if np.isfinite(v) else None for v in values]
+
+
+def interval_text(low, high) -> str:
+    """'low to high', or what stands in for an interval a single seed cannot give."""
+    return "no interval from 1 seed" if low is None else f"{low:.1f} to {high:.1f}"
+
+
 def comparison(groups: list[dict], labels: list[str]) -> dict:
-    """The table this prints, as data: step means, finals, intervals, differences."""
+    """The table this prints, as data: step means, finals, intervals (None where a group
+    has 1 seed), differences."""
     steps = shared_steps(groups)
     table = {"steps": steps, "groups": []}
     evidence = [evidence_of({}, group["finals"], "return") for group in groups]
     for label, group, seen in zip(labels, groups, evidence):
+        diff, low, high = difference(seen, evidence[0])
         table["groups"].append(
             {
                 "label": label,
@@ -88,8 +101,8 @@ def comparison(groups: list[dict], labels: list[str]) -> dict:
                 "finals": group["finals"].tolist(),
                 "final_steps": group["final_steps"],
                 "final_mean": seen["mean"],
-                "final_interval": [seen["low"], seen["high"]],
-                "difference_from_first": list(difference(seen, evidence[0])),
+                "final_interval": finite_or_none([seen["low"], seen["high"]]),
+                "difference_from_first": [float(diff), *finite_or_none([low, high])],
             }
         )
     return table
@@ -111,7 +124,7 @@ def print_table(table: dict) -> None:
         at = "/".join(f"{step // 1000}k" for step in g["final_steps"])
         print(
             f"  {g['label']} (at {at}): {seeds} -> {g['final_mean']:.1f} "
-            f"({low:.1f} to {high:.1f}); {diff:+.1f} ({dlow:.1f} to {dhigh:.1f})"
+            f"({interval_text(low, high)}); {diff:+.1f} ({interval_text(dlow, dhigh)})"
         )
 
 

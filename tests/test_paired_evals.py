@@ -142,3 +142,21 @@ def test_compared_runs_pool_their_seeds_and_differ_from_the_first_by_welch(
     assert (tmp_path / "results" / "c.png").exists()
     bad = compare_runs.main([first, other, "--labels", "only-one"])
     assert bad == 2 and "give one per group (2)" in capsys.readouterr().err
+
+
+def test_a_one_seed_run_is_compared_without_an_interval_and_writes_strict_json(
+    tmp_path, monkeypatch, capsys
+):
+    from benchmarks import compare_runs
+
+    monkeypatch.setattr(common, "RESULTS_DIR", str(tmp_path / "results"))
+    runs = [write_run(tmp_path / n, {1000: [v]}) for n, v in (("one", -16.0), ("two", -12.0))]
+    for name in ("one", "two"):
+        (tmp_path / name / "config.json").write_text("{}")
+    assert compare_runs.main([*runs, "--labels", "A", "B", "--name", "c"]) == 0
+    out = capsys.readouterr().out
+    assert "B (at 1k): -12.0 -> -12.0 (no interval from 1 seed); +4.0 (no interval" in out
+    text = (tmp_path / "results" / "c.json").read_text()
+    result = json.loads(text, parse_constant=lambda name: pytest.fail(f"{name} in the JSON"))
+    assert result["groups"][1]["final_interval"] == [None, None]
+    assert result["groups"][1]["difference_from_first"] == [4.0, None, None]

@@ -9,7 +9,7 @@ monitoring events and wraps each test's run protocol (setup, call and teardown) 
 `trace_s` is tracing to a jaxpr, `lower_s` lowering it to StableHLO, `compile_s` XLA's
 backend compile (persistent-cache hits included, which take milliseconds). Only this
 process's compiles count: a test that trains through a subprocess shows its wall time
-with little compile time. Module and session fixtures count in the first test that
+with little compile time. Module- and suite-scoped fixtures count in the first test that
 builds them. `benchmarks/suite_compile_time.py PATH` summarises a report.
 
 Both xdist workers append to the same file; each line is one `write` of well under

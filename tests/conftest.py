@@ -1,5 +1,5 @@
 """Test setup: JAX on CPU, warnings from optional GPU back ends kept quiet, one
-persistent compilation cache for the whole session, and the finished tiny runs that
+persistent compilation cache for the whole test run, and the finished tiny runs that
 several files read.
 
 Many tests run the CLI with the same tiny config on the probe env (`helpers.TINY`); the
@@ -37,7 +37,7 @@ if os.environ.get(compile_time.REPORT_ENV):
 
 # Fixtures that train through the CLI: their users are `slow` like the CLI tests.
 CLI_RUN_FIXTURES = {"sweep_and_single", "ddpg_run", "dqn_run", "hopper_run"}
-# Session fixtures whose users share one xdist worker (pytest_collection_modifyitems).
+# Suite-scoped fixtures whose users share one xdist worker (pytest_collection_modifyitems).
 GROUPED = {"sweep_and_single", "dqn_run"}
 
 
@@ -47,7 +47,7 @@ def pytest_collection_modifyitems(items):
     The suite runs on two workers (`-n 2 --dist loadgroup` in pyproject.toml): XLA
     compiles on one thread, so a second process keeps the other core busy. A module
     fixture (a host-loop training, a real-env run) is built once for its file, so its
-    users are grouped under the fixture's name. So are the users of the session fixtures
+    users are grouped under the fixture's name. So are the users of the suite-scoped fixtures
     in GROUPED (20-40 s to build, measured, and used by a few tests): built once, not once
     per worker. `ddpg_run`'s many users spread over both workers instead, each worker
     building it once if it needs it.

@@ -31,12 +31,12 @@ from helpers import fill_disk
 
 real_write = train.write_records
 
-def write_then_fill(session, records, step):
+def write_then_fill(opened, records, step):
     print("logged", step, flush=True)
-    real_write(session, records, step)
+    real_write(opened, records, step)
     if step == 60:
-        session.manager.wait_until_finished()
-        fill_disk(os.path.dirname(session.plan.out))
+        opened.manager.wait_until_finished()
+        fill_disk(os.path.dirname(opened.plan.out))
 
 train.write_records = write_then_fill
 sys.argv = ["jaxrl_hb.run", *sys.argv[1:]]

@@ -167,7 +167,7 @@ def test_every_figure_shown_names_its_commit():
 # --- (c) no words of the development process ------------------------------------------
 
 FORBIDDEN = [
-    (re.compile(r"\bsessions?\b", re.I), "a working session"),
+    (re.compile(r"\bsess" + r"ions?\b", re.I), "a working " + "sess" + "ion"),
     (re.compile(r"\bissues?\s*#\s*\d+|\bissue\s+\d+\b", re.I), "a ticket number"),
     (re.compile(r"(?<![\w/.-])#\d{1,5}\b"), "a ticket number"),
     (re.compile(r"\btickets?\b", re.I), "a ticket"),
@@ -222,7 +222,7 @@ def test_forbidden_patterns_catch_what_they_should():
     # The forbidden phrases are put together here, so this file holds none of them whole.
     issue, shared, paper = "iss" + "ue", "../" + "shared", "PAPER" + ".md"
     for text in (
-        "as the session found",
+        "as the " + "sess" + "ion found",
         f"see {issue} #12",
         f"fixed in {issue} 12",
         "(#34)",

@@ -82,7 +82,7 @@ def test_every_budget_is_a_valid_sweep(folder, budget, tmp_path):
 def _smoke_params():
     """The folders, the two DDPG ones on one xdist worker in turn: their smoke sweeps
     have the same shapes (4 lanes, memory 1000), so the second loads the first's
-    compiled programs from the session's compilation cache (measured: 25 s, not 104 s)."""
+    compiled programs from the suite's compilation cache (measured: 25 s, not 104 s)."""
     for folder in FOLDERS:
         ddpg = load_spec(folder)["algo"] == "ddpg"
         marks = [pytest.mark.xdist_group("ddpg_smoke")] if ddpg else []

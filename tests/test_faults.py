@@ -90,10 +90,10 @@ def test_a_disk_that_fills_mid_run_stops_it_cleanly_and_resume_finishes_it(
     out = disk / "run"
     real_write = run.write_records
 
-    def write_then_fill(session, records, step):
-        real_write(session, records, step)
+    def write_then_fill(opened, records, step):
+        real_write(opened, records, step)
         if step == 60:  # after the checkpoint at 40 is on disk: something else fills it
-            session.manager.wait_until_finished()
+            opened.manager.wait_until_finished()
             fill_disk(disk)
 
     monkeypatch.setattr(run, "write_records", write_then_fill)

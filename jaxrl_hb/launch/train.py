@@ -177,7 +177,7 @@ def restore_or_explain(manager, template, out: str):
         ) from None
 
 
-def record_video(session, env_step: int) -> str:
+def record_video(opened, env_step: int) -> str:
     """A greedy episode of lane 0 as videos/step_<env_step>.mp4 (by the leader); its path.
 
     The agent state is fetched first (every process takes part), so the leader films
@@ -186,10 +186,10 @@ def record_video(session, env_step: int) -> str:
     from jaxrl_hb.store import rundir
     from jaxrl_hb.store.video import write_mp4
 
-    agent_state = session.host.fetch(session.state.agent)
-    path = os.path.join(session.plan.out, rundir.VIDEOS_DIR, f"step_{env_step}.mp4")
-    if session.host.leader:
-        video = session.runtime.policy.record(agent_state, 0, session.eval_keys[0])
+    agent_state = opened.host.fetch(opened.state.agent)
+    path = os.path.join(opened.plan.out, rundir.VIDEOS_DIR, f"step_{env_step}.mp4")
+    if opened.host.leader:
+        video = opened.runtime.policy.record(agent_state, 0, opened.eval_keys[0])
         write_mp4(video.frames, path, video.fps)
     return path
 
@@ -211,7 +211,7 @@ def check_hosts(config: RunConfig, num_lanes: int) -> None:
 
 
 @dataclasses.dataclass
-class Session:
+class OpenRun:
     """An open run: what `open_run` built, `run_chunks` advances and `finish` closes."""
 
     plan: Plan
@@ -276,7 +276,7 @@ def start_state(plan: Plan, runtime, host, train_keys, hparams):
     return state, manager, step // config.env_steps_per_chunk, elapsed_before
 
 
-def open_run(plan: Plan) -> Session:
+def open_run(plan: Plan) -> OpenRun:
     """Take the run directory's lock, build the runtime and the state (fresh, or restored
     from the run's checkpoint) and report the run's shape; nothing has trained yet."""
     from jaxrl_hb.algos import ALGOS
@@ -317,14 +317,14 @@ def open_run(plan: Plan) -> Session:
         enabled=host.leader,
         extra=[tracker] if tracker is not None else [],
     )
-    session = Session(
+    opened = OpenRun(
         plan, shared, label, host, progress, runtime, hparams, eval_keys, state, manager,
         writer, first_chunk, time.perf_counter() - elapsed, lock,
     )  # fmt: skip
-    report_start(session)
+    report_start(opened)
     if tracker is not None:
         progress.say(f"metrics also to {tracker.description}")
-    return session
+    return opened
 
 
 def open_tracking(plan: Plan, host):
@@ -338,20 +338,20 @@ def open_tracking(plan: Plan, host):
     return WandbWriter(plan.wandb, plan.out, [to_json_dict(lane) for lane in plan.lanes])
 
 
-def report_start(session: Session) -> None:
+def report_start(opened: OpenRun) -> None:
     """The start-of-run lines: directory, memory, runtime, lanes, step rounding, the
     intervals in chunks, resume."""
     import jax
 
     from jaxrl_hb.launch.config import lane_values, schedule_line
 
-    plan, say = session.plan, session.progress.say
+    plan, say = opened.plan, opened.progress.say
     config, memory, lanes = plan.config, plan.memory, plan.lanes
     say(
         f"run dir {plan.out} | replay {memory['replay'] / 2**20:.1f} MiB "
-        f"({len(lanes)} x {session.shared.memory_size:,} transitions), agents "
+        f"({len(lanes)} x {opened.shared.memory_size:,} transitions), agents "
         f"{memory['agent'] / 2**20:.1f} MiB, envs {memory['env'] / 2**20:.1f} MiB | "
-        f"{session.runtime.description} | device {jax.devices()[0].platform}"
+        f"{opened.runtime.description} | device {jax.devices()[0].platform}"
     )
     if len(lanes) > 1:
         for index, lane in enumerate(lanes):
@@ -364,10 +364,10 @@ def report_start(session: Session) -> None:
         )
     say(schedule_line(config))
     if plan.resume:
-        say(f"resumed from the checkpoint at env step {session.first_chunk * chunk:,}")
+        say(f"resumed from the checkpoint at env step {opened.first_chunk * chunk:,}")
 
 
-def chunk_records(session: Session, chunk_index: int, metrics) -> list[dict]:
+def chunk_records(opened: OpenRun, chunk_index: int, metrics) -> list[dict]:
     """One metrics.jsonl record per lane for the chunk just run, with the periodic greedy
     eval where it is due."""
     import jax
@@ -376,19 +376,19 @@ def chunk_records(session: Session, chunk_index: int, metrics) -> list[dict]:
     from jaxrl_hb.launch.config import lane_values
     from jaxrl_hb.store.writers import chunk_record
 
-    config, lanes = session.plan.config, session.plan.lanes
+    config, lanes = opened.plan.config, opened.plan.lanes
     records = [chunk_record(jax.tree.map(lambda x, i=i: x[i], metrics)) for i in range(len(lanes))]
     if config.due("eval_every", chunk_index):
-        chunk_keys = jax.vmap(jax.random.fold_in, (0, None))(session.eval_keys, chunk_index)
-        policy, agent_state = session.runtime.policy, session.state.agent
+        chunk_keys = jax.vmap(jax.random.fold_in, (0, None))(opened.eval_keys, chunk_index)
+        policy, agent_state = opened.runtime.policy, opened.state.agent
         players = {"eval_return": agent_state}
         if policy.agent.without_average is not None:  # the same games, by the trained actor
             players["eval_return_actor"] = policy.agent.without_average(agent_state)
         for key, player in players.items():
-            returns, _ = session.host.fetch(policy.evaluate(player, chunk_keys))
+            returns, _ = opened.host.fetch(policy.evaluate(player, chunk_keys))
             for record, lane_returns in zip(records, returns, strict=True):
                 record[key] = float(np.mean(lane_returns))
-    wall_time = round(time.perf_counter() - session.start, 3)
+    wall_time = round(time.perf_counter() - opened.start, 3)
     for index, record in enumerate(records):
         if len(lanes) > 1:
             record.update(lane=index, **lane_values(lanes[index], config))
@@ -396,21 +396,21 @@ def chunk_records(session: Session, chunk_index: int, metrics) -> list[dict]:
     return records
 
 
-def run_chunks(session: Session) -> int | None:
+def run_chunks(opened: OpenRun) -> int | None:
     """Train chunk by chunk to the end: None when done, EXIT_INTERRUPTED after a signal
     (checkpoint saved); a non-finite chunk raises NonFiniteError, saving nothing of it."""
     from jaxrl_hb.store.writers import lane_mean
 
-    config, out, host = session.plan.config, session.plan.out, session.host
-    stop = StopRequest(session.progress.say)
-    session.progress.say("compiling the training chunk (first chunk includes compilation)...")
-    for chunk_index in range(session.first_chunk, config.num_chunks):
-        session.state, metrics = session.runtime.run_chunk(session.state, session.hparams)
+    config, out, host = opened.plan.config, opened.plan.out, opened.host
+    stop = StopRequest(opened.progress.say)
+    opened.progress.say("compiling the training chunk (first chunk includes compilation)...")
+    for chunk_index in range(opened.first_chunk, config.num_chunks):
+        opened.state, metrics = opened.runtime.run_chunk(opened.state, opened.hparams)
         metrics = host.fetch(metrics)
-        bad = first_non_finite(metrics, session.state.agent, len(session.plan.lanes))
+        bad = first_non_finite(metrics, opened.state.agent, len(opened.plan.lanes))
         if bad is not None:
-            wait_for_checkpoint(session)
-            kept = session.manager.latest_step()
+            wait_for_checkpoint(opened)
+            kept = opened.manager.latest_step()
             raise NonFiniteError(
                 f"non-finite {bad} in the chunk ending at env step "
                 f"{int(metrics.env_steps[0]):,}; stopped. The last good checkpoint "
@@ -420,39 +420,39 @@ def run_chunks(session: Session) -> int | None:
         # The checkpoint started after the previous chunk had this chunk's training to
         # finish in the background; settle it before anything of this chunk is written,
         # so a failed save stops the run at that save (nothing later is logged).
-        settle_checkpoint(session)
-        records = chunk_records(session, chunk_index, metrics)
+        settle_checkpoint(opened)
+        records = chunk_records(opened, chunk_index, metrics)
         step = records[0]["env_step"]
         if config.due("video_every", chunk_index):
-            warn_on_failure(session, "the video", record_video, session, step)
-        write_records(session, records, step)
-        session.progress.update(lane_mean(records))
+            warn_on_failure(opened, "the video", record_video, opened, step)
+        write_records(opened, records, step)
+        opened.progress.update(lane_mean(records))
         last = chunk_index == config.num_chunks - 1
         stopping = host.agree(stop.signal_name is not None)  # a signal to any host stops all
         if config.due("checkpoint_every", chunk_index) or last or stopping:
-            save_checkpoint(session, step)
+            save_checkpoint(opened, step)
         if stopping and not last:
-            session.progress.say(
+            opened.progress.say(
                 f"stopped at env step {step:,}; checkpoint saved. "
                 f"Resume with: python -m jaxrl_hb.run --resume {out}"
             )
             return EXIT_INTERRUPTED
-    session.progress.finish()
+    opened.progress.finish()
     return None
 
 
-def write_failure(session: Session, what: str, err: Exception) -> "WriteFailure":
+def write_failure(opened: OpenRun, what: str, err: Exception) -> "WriteFailure":
     """Stop cleanly after a failed write: the failed save settled, the partial checkpoint
     removed, metrics.jsonl cut back to the last good checkpoint (so `--resume` continues
     exactly); returns the one-line error naming what failed and what is kept."""
     from jaxrl_hb.store import checkpoint, rundir
 
-    out = session.plan.out
+    out = opened.plan.out
     # The manager is not closed: closing it shuts orbax's event loop while tensorstore
     # still calls back into it, which prints a traceback per callback. Waiting settles
     # the failed save; the process then exits without collecting it (run.py __main__).
-    session.failed = True
-    for settle in (session.manager.wait_until_finished, session.writer.close):
+    opened.failed = True
+    for settle in (opened.manager.wait_until_finished, opened.writer.close):
         try:
             settle()
         except Exception:  # the same fault again; the run is stopping either way
@@ -493,88 +493,88 @@ def os_reason(err: Exception) -> str:
     return checkpoint.describe_error(err)
 
 
-def write_records(session: Session, records: list[dict], step: int) -> None:
+def write_records(opened: OpenRun, records: list[dict], step: int) -> None:
     try:
         for record in records:
-            session.writer.write(record)
+            opened.writer.write(record)
     except OSError as err:
-        raise write_failure(session, f"metrics at env step {step:,}", err) from None
+        raise write_failure(opened, f"metrics at env step {step:,}", err) from None
 
 
-def wait_for_checkpoint(session: Session) -> None:
+def wait_for_checkpoint(opened: OpenRun) -> None:
     """Block until the checkpoint in flight is on disk; its failure stops the run."""
     try:
-        session.manager.wait_until_finished()
+        opened.manager.wait_until_finished()
     except Exception as err:  # orbax raises many types (ENOSPC arrives wrapped)
-        step = f" at env step {session.pending:,}" if session.pending is not None else ""
-        raise write_failure(session, f"the checkpoint{step}", err) from None
+        step = f" at env step {opened.pending:,}" if opened.pending is not None else ""
+        raise write_failure(opened, f"the checkpoint{step}", err) from None
 
 
-def settle_checkpoint(session: Session) -> None:
+def settle_checkpoint(opened: OpenRun) -> None:
     """Wait for the checkpoint in flight, if any; its failure stops the run."""
-    if session.pending is not None:
-        wait_for_checkpoint(session)
-        session.pending = None
+    if opened.pending is not None:
+        wait_for_checkpoint(opened)
+        opened.pending = None
 
 
-def save_checkpoint(session: Session, step: int) -> None:
+def save_checkpoint(opened: OpenRun, step: int) -> None:
     """Start an (async) checkpoint of the whole state at `step`, once the previous one is
     known to be on disk, so a failure is reported with the step that failed."""
     from jaxrl_hb.store import checkpoint
 
-    if session.pending is not None:
-        wait_for_checkpoint(session)
+    if opened.pending is not None:
+        wait_for_checkpoint(opened)
     try:
-        checkpoint.save(session.manager, step, session.state)
+        checkpoint.save(opened.manager, step, opened.state)
     except Exception as err:
-        raise write_failure(session, f"the checkpoint at env step {step:,}", err) from None
-    session.pending = step
+        raise write_failure(opened, f"the checkpoint at env step {step:,}", err) from None
+    opened.pending = step
 
 
-def warn_on_failure(session: Session, what: str, fn, *args):
+def warn_on_failure(opened: OpenRun, what: str, fn, *args):
     """fn(*args), or a one-line warning if it fails: plots and videos never end a run."""
     try:
         return fn(*args)
     except Exception as err:
-        session.progress.say(f"warning: {what} failed ({type(err).__name__}: {err}); going on")
+        opened.progress.say(f"warning: {what} failed ({type(err).__name__}: {err}); going on")
         return None
 
 
-def close_writers(session: Session) -> None:
+def close_writers(opened: OpenRun) -> None:
     """Wait for checkpoints in flight, close metrics, and redraw the run's plots."""
     from jaxrl_hb.analysis.plots import plot_run
     from jaxrl_hb.store import rundir
     from jaxrl_hb.store.metrics import read_metrics
 
-    wait_for_checkpoint(session)
-    session.writer.close()
-    if session.host.leader and os.path.exists(session.writer.path):
-        plots = os.path.join(session.plan.out, rundir.PLOTS_DIR)
-        records = read_metrics(session.writer.path)
-        warn_on_failure(session, "drawing the plots", plot_run, records, plots, session.label)
+    wait_for_checkpoint(opened)
+    opened.writer.close()
+    if opened.host.leader and os.path.exists(opened.writer.path):
+        plots = os.path.join(opened.plan.out, rundir.PLOTS_DIR)
+        records = read_metrics(opened.writer.path)
+        warn_on_failure(opened, "drawing the plots", plot_run, records, plots, opened.label)
 
 
-def finish(session: Session) -> int:
+def finish(opened: OpenRun) -> int:
     """After the last chunk: the final video and greedy evaluation, eval.json, summaries."""
     from jaxrl_hb.analysis.aggregate import aggregate_run
     from jaxrl_hb.launch.results import eval_result, expected_return_line
     from jaxrl_hb.store import rundir
 
     config, out, lanes, host = (
-        session.plan.config,
-        session.plan.out,
-        session.plan.lanes,
-        session.host,
+        opened.plan.config,
+        opened.plan.out,
+        opened.plan.lanes,
+        opened.host,
     )
-    train_seconds = time.perf_counter() - session.start
-    final_step = int(host.fetch(session.state.env_steps)[0])
+    train_seconds = time.perf_counter() - opened.start
+    final_step = int(host.fetch(opened.state.env_steps)[0])
     if config.video_every:
-        path = warn_on_failure(session, "the video", record_video, session, final_step)
+        path = warn_on_failure(opened, "the video", record_video, opened, final_step)
         if path is not None:
-            session.progress.say(f"video of lane 0 -> {path}")
-    session.progress.say(f"evaluating {config.eval_episodes} greedy episodes per lane...")
-    evaluate = session.runtime.policy.evaluate
-    returns, lengths = host.fetch(evaluate(session.state.agent, session.eval_keys))
+            opened.progress.say(f"video of lane 0 -> {path}")
+    opened.progress.say(f"evaluating {config.eval_episodes} greedy episodes per lane...")
+    evaluate = opened.runtime.policy.evaluate
+    returns, lengths = host.fetch(evaluate(opened.state.agent, opened.eval_keys))
     result = {"env_steps": final_step, **eval_result(config, lanes, returns, lengths)}
     single = result["lanes"][0] if len(lanes) == 1 else {"returns": None, "lengths": None}
     result.update(
@@ -585,13 +585,13 @@ def finish(session: Session) -> int:
     try:
         rundir.write_json(os.path.join(out, rundir.EVAL_FILE), result)
     except OSError as err:
-        raise write_failure(session, rundir.EVAL_FILE, err) from None
+        raise write_failure(opened, rundir.EVAL_FILE, err) from None
     if len(lanes) > 1:
         # Sweeps and multi-seed runs: per-value means with bootstrap intervals.
-        summary = warn_on_failure(session, "the sweep summary", aggregate_run, out)
+        summary = warn_on_failure(opened, "the sweep summary", aggregate_run, out)
         for line in (summary or {"table": ""})["table"].splitlines():
-            session.progress.say(line)
-    session.progress.say(
+            opened.progress.say(line)
+    opened.progress.say(
         f"done in {train_seconds:.0f}s: greedy return {result['return_mean']:.1f} "
         f"+- {result['return_std']:.1f} over {config.eval_episodes} episodes"
         + (f" x {len(lanes)} lanes" if len(lanes) > 1 else "")
@@ -599,7 +599,7 @@ def finish(session: Session) -> int:
     )
     expected = expected_return_line(config, final_step)
     if expected is not None:
-        session.progress.say(expected)
+        opened.progress.say(expected)
     return 0
 
 
@@ -609,22 +609,22 @@ def train_run(plan: Plan) -> int:
 
     # For the rest of the process: a failed save's abandoned writes may report late.
     checkpoint.drop_abandoned_write_reports()
-    session = open_run(plan)
+    opened = open_run(plan)
     try:
-        code = run_chunks(session)
-        close_writers(session)
-        return code if code is not None else finish(session)
+        code = run_chunks(opened)
+        close_writers(opened)
+        return code if code is not None else finish(opened)
     finally:
-        closers = [session.writer.close, session.runtime.close]
-        if not session.failed:  # see write_failure: a failed manager is left to the exit
-            closers.insert(0, session.manager.close)
+        closers = [opened.writer.close, opened.runtime.close]
+        if not opened.failed:  # see write_failure: a failed manager is left to the exit
+            closers.insert(0, opened.manager.close)
         for close in closers:
             try:
                 close()
             except Exception:  # already reported (a failed write closes these first)
                 pass
-        if session.lock is not None:
-            session.lock.release()
+        if opened.lock is not None:
+            opened.lock.release()
 
 
 def main(argv=None) -> int:

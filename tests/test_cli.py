@@ -173,6 +173,21 @@ BAD_INPUTS = [
         ["--algo", "dqn", "--encoder-keep", "0.5"],
         "encoder-keep=0.5 is invalid: must be 1 unless reset-every is set",
     ),
+    (["--algo", "dqn", "--anneal-updates", "-1"], "anneal-updates=-1 is invalid"),
+    (
+        ["--algo", "dqn", "--n-step", "10", "--n-step-final", "12", "--anneal-updates", "9"],
+        "n-step-final=12 is invalid: must be at most n-step (10)",
+    ),
+    (
+        ["--algo", "dqn", "--gamma-start", "0.97"],
+        "gamma-start=0.97 is invalid: must be 0 unless anneal-updates is set",
+    ),
+    (
+        ["--algo", "dqn", "--anneal-updates", "100"],
+        "anneal-updates=100 is invalid: must be 0 unless n-step-final or gamma-start",
+    ),
+    (["--algo", "dqn", "--gamma-start", "1", "--anneal-updates", "9"], "gamma-start=1.0 is"),
+    (["--anneal-updates", "100"], "anneal-updates"),  # DQN only
     (["--total-steps", "0"], "total-steps=0"),
     (["--batch-size", "0"], "batch-size=0"),
     (["--memory-size", "-5"], "memory-size=-5"),

@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxrl_hb.algos.dqn.agent import RESET_STREAM, epsilon_at, make_dqn
+from jaxrl_hb.algos.dqn.agent import RESET_STREAM, annealed_view, epsilon_at, make_dqn
 from jaxrl_hb.algos.dqn.networks import MLPQNetwork, NatureQNetwork
 from jaxrl_hb.core.networks import lecun_normal_1d
 from jaxrl_hb.core.trees import Transition
@@ -362,3 +362,51 @@ def test_dueling_head_advantage_is_mean_zero_and_q_averages_to_the_value():
     net = NatureQNetwork(num_actions=4, dueling=True)
     stacks = jnp.zeros((2, 4, 84, 84), jnp.uint8)
     assert net.apply(net.init(jax.random.key(0), stacks[:1]), stacks).shape == (2, 4)
+
+
+def test_annealing_moves_horizon_and_discount_geometrically():
+    """BBF's schedule, 10 -> 3 and 0.97 -> 0.997 over 10k updates: the ends, the middle
+    (geometric means, the discount's through 1 - gamma), and flat after the span."""
+    view = jax.jit(lambda since: annealed_view(since, 10_000, 10, 3, 0.97, 0.997))
+    for since, horizon, gamma in [
+        (0, 10, 0.97),
+        (5_000, round(10 * 0.3**0.5), 1 - 0.03 * 0.1**0.5),  # 5.48 -> 5
+        (10_000, 3, 0.997),
+        (25_000, 3, 0.997),
+    ]:
+        got = view(jnp.int32(since))
+        assert got.horizon.dtype == jnp.int32 and int(got.horizon) == horizon
+        assert float(got.gamma) == pytest.approx(gamma, rel=1e-6)
+
+
+def test_the_replay_view_restarts_its_annealing_at_every_reset():
+    net, obs = TinyConvQ(), _tiny_batch().obs
+    settings = dict(anneal_updates=4, n_step=8, n_step_final=2, gamma_start=0.9)
+    agent = make_dqn(net, obs[0], 3, reset_every=6, **settings)
+    hp = dqn_hparams(gamma=0.99)
+    state = agent.init(jax.random.key(0), hp)
+    views = [agent.replay_view(state.replace(updates=jnp.int32(u)), hp) for u in range(13)]
+    horizons = [int(v.horizon) for v in views]
+    assert horizons[:6] == horizons[6:12] and horizons[12] == 8  # restarted at 6 and 12
+    assert horizons[:6] == [8, 6, 4, 3, 2, 2]  # 8 * 0.25^(u/4), rounded
+    assert float(views[0].gamma) == pytest.approx(0.9) and float(views[5].gamma) == (
+        pytest.approx(0.99)
+    )
+    assert make_dqn(net, obs[0], 3).replay_view is None  # no annealing: the loop's hparams
+
+
+def test_one_step_targets_take_the_annealed_discount():
+    """With one-step targets the update itself reads the discount: at update 0 of an
+    annealing from 0.5 it is the plain update at gamma 0.5, bit for bit."""
+    net, batch = TinyConvQ(), _tiny_batch()
+    annealing = make_dqn(net, batch.obs[0], 3, anneal_updates=100, gamma_start=0.5)
+    plain = make_dqn(net, batch.obs[0], 3)
+    hp, key = dqn_hparams(lr=0.01, gamma=0.99), jax.random.key(3)
+    state = plain.init(jax.random.key(1), hp)
+    got, _ = jax.jit(annealing.update)(state, batch, hp, key)
+    want, _ = jax.jit(plain.update)(state, batch, hp.replace(gamma=jnp.float32(0.5)), key)
+    assert all(jax.tree.leaves(jax.tree.map(np.array_equal, got, want)))
+    other, _ = jax.jit(plain.update)(state, batch, hp, key)
+    assert not np.array_equal(
+        other.params["params"]["Dense_1"]["kernel"], got.params["params"]["Dense_1"]["kernel"]
+    )

@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 
 from jaxrl_hb.envs.atari import BreakoutHost, CountingHost, host_seeds
-from jaxrl_hb.replay.frames import FrameItem, SlotIndex, frame_buffer_nbytes, make_frame_buffer
+from jaxrl_hb.replay.frames import (
+    FrameItem,
+    SlotIndex,
+    frame_buffer_nbytes,
+    laned_frames,
+    make_frame_buffer,
+)
+from jaxrl_hb.replay.uniform import NStepView
 
 
 def _fill(host, buffer, capacity, steps=0, seed=0, actions=None):
@@ -138,12 +145,12 @@ def test_laned_sampler_and_writer_equal_the_per_lane_ones():
             np.testing.assert_array_equal(a[lane], b)
 
 
-def _all_slots(buffer, state, num_envs, gamma):
+def _all_slots(buffer, state, num_envs, gamma, horizon=None):
     count = int(buffer.num_sampleable(state))
     ages = np.repeat(np.arange(count), num_envs)
     envs = np.tile(np.arange(num_envs), count)
     index = SlotIndex(jax.vmap(lambda a: buffer.slot_of_age(state, a))(ages), jnp.asarray(envs))
-    got = buffer.transition_at(state, index, gamma)
+    got = buffer.transition_at(state, index, gamma, horizon)
     return ages, envs, np.asarray(buffer.is_transition(state, index)), got
 
 
@@ -194,30 +201,31 @@ def test_n_step_returns_by_hand_across_a_life_loss_a_game_end_and_the_wrap():
     assert min(by_step) == 27 - 20 + 3 and max(by_step) == 27 - 1 - 3
 
 
-@pytest.mark.parametrize("truncate_after", [0, 5])
-def test_n_step_transitions_match_a_step_by_step_walk(truncate_after):
+@pytest.mark.parametrize("truncate_after, horizon", [(0, None), (5, None), (5, 2)])
+def test_n_step_transitions_match_a_step_by_step_walk(truncate_after, horizon):
     """Every sampleable slot of a wrapped 2-env ring, games ended by terminals or cut by a
     time limit: returns never reach into the next game; a cut game bootstraps from its
-    final stack."""
+    final stack. A horizon h < n samples what an h-step walk gives."""
     n, gamma = 4, 0.9
     host = CountingHost(num_envs=2, game_length=9, life_every=4, truncate_after=truncate_after)
     buffer = make_frame_buffer(2 * 30, batch_size=8, num_envs=2, n_step=n)
     actions = np.random.default_rng(0).integers(0, 4, (97, 2))
     state, reference = _fill(host, buffer, None, actions=actions)
-    ages, envs, valid, got = _all_slots(buffer, state, 2, gamma)
+    ages, envs, valid, got = _all_slots(buffer, state, 2, gamma, horizon)
+    walked = n if horizon is None else horizon
     bootstrapped_cut = 0
     for row, (age, e) in enumerate(zip(ages, envs)):
         g = len(reference) - 1 - n - age
         assert valid[row] == (not reference[g + 1][4][e])
         if not valid[row]:
             continue
-        ret, next_obs, done, discount = _n_step_reference(reference, g, e, n, gamma)
+        ret, next_obs, done, discount = _n_step_reference(reference, g, e, walked, gamma)
         np.testing.assert_allclose(float(got.reward[row]), ret, rtol=1e-6)
         np.testing.assert_array_equal(got.obs[row], reference[g][0][e])
         np.testing.assert_array_equal(got.next_obs[row], next_obs)
         assert bool(got.terminated[row]) == done
         np.testing.assert_allclose(float(got.discount[row]), discount, rtol=1e-6)
-        bootstrapped_cut += (not done) and discount > gamma**n + 1e-6  # m < n rewards
+        bootstrapped_cut += (not done) and discount > gamma**walked + 1e-6  # m < h rewards
     assert (bootstrapped_cut > 0) == (truncate_after > 0)
 
 
@@ -245,6 +253,15 @@ def test_laned_n_step_sampler_uses_each_lanes_gamma():
         want = buffer.sample(state, keys[lane], gammas[lane])
         for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(want)):
             np.testing.assert_allclose(a[lane], b, rtol=1e-6)
+    # An NStepView's horizon caps each lane's own sum (the loop passes one when annealing).
+    view = NStepView(gamma=gammas, horizon=jnp.array([1, 3]))
+    capped = laned_frames(buffer).sample_lanes(laned, keys, view)
+    for lane in range(2):
+        want = buffer.sample(states[lane], keys[lane], gammas[lane], horizon=[1, 3][lane])
+        np.testing.assert_allclose(capped.reward[lane], want.reward, rtol=1e-6)
+        np.testing.assert_allclose(capped.discount[lane], want.discount, rtol=1e-6)
+    live = np.asarray(capped.discount[0])
+    np.testing.assert_allclose(live[live > 0], 0.99, rtol=1e-6)  # horizon 1: one reward
     # Bootstrapped discounts are gamma^m of each lane's own gamma.
     for lane, gamma in enumerate((0.99, 0.5)):
         d = np.asarray(got.discount[lane])

@@ -187,3 +187,22 @@ def test_data_efficient_pieces_train_through_the_host_loop():
     same = jax.tree.map(np.array_equal, state.agent.target_params, state.agent.params)
     assert all(jax.tree.leaves(same))  # refreshed on every update
     assert [lane.gamma for lane in lane_configs] == [0.99, 0.5]
+
+
+def test_the_loop_samples_with_the_annealed_horizon():
+    """n-step 3 with an annealing that keeps the horizon at 3 for this run's updates
+    (3 -> 1 over 10^6 updates rounds to 3 for the first ~166k) trains as plain n-step 3;
+    one that reaches horizon 1 after the first update trains otherwise."""
+    base = dict(n_step=3, train_frequency=1, learning_starts=2 * 24, periods_per_chunk=4)
+    runs = {}
+    for name, extra in {
+        "plain": {},
+        "inert": dict(anneal_updates=10**6, n_step_final=1),
+        "active": dict(anneal_updates=1, n_step_final=1),
+    }.items():
+        config = _config(**base, **extra)
+        _, history, _ = _train(config, lanes(config), chunks=9)
+        runs[name] = np.array([m.agent["loss"][0] for m in history[-3:]])
+    assert np.isfinite(runs["plain"]).all()
+    np.testing.assert_allclose(runs["inert"], runs["plain"], rtol=1e-4)
+    assert not np.allclose(runs["active"], runs["plain"], rtol=1e-2)

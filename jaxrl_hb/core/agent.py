@@ -29,6 +29,9 @@ class Agent(NamedTuple):
         policy itself, for an agent whose `greedy` acts with an average of it (None: its
         `greedy` already acts with the trained policy); the periodic evaluation plays
         both on the same episodes
+    replay_view(agent_state, hparams) -> what the replay samples the next update's batch
+        with in place of hparams (DQN: an `NStepView` whose n-step horizon and discount
+        are annealed with the update count; None: hparams)
     """
 
     init: Callable
@@ -39,6 +42,7 @@ class Agent(NamedTuple):
     update_block: Callable | None = None
     block_size: int = 1
     without_average: Callable | None = None
+    replay_view: Callable | None = None
 
 
 def apply_lr(updates: PyTree, lr: chex.Array) -> PyTree:

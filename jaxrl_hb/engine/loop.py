@@ -287,10 +287,17 @@ def make_update_rule(agent: Agent, replay: LaneReplay, spec: LoopSpec) -> Callab
     updates = spec.updates_per_period
     on_lanes = lambda fn: lane_map(fn, spec.num_lanes, spec.unroll_lanes)  # noqa: E731
 
+    def sampled_with(agent_state, hparams):  # one lane's, or every lane's through on_lanes
+        if agent.replay_view is None:
+            return hparams
+        return agent.replay_view(agent_state, hparams)
+
     def unrolled(agent_state, buffer_state, keys, hparams):
         metrics = []
+        view_lanes = sampled_with if agent.replay_view is None else on_lanes(sampled_with)
         for u in range(updates):
-            batch = replay.sample_lanes(buffer_state, keys[:, u, 0], hparams)
+            view = view_lanes(agent_state, hparams)
+            batch = replay.sample_lanes(buffer_state, keys[:, u, 0], view)
             agent_state, m = on_lanes(agent.update)(agent_state, batch, hparams, keys[:, u, 1])
             metrics.append(m)
         return agent_state, jax.tree.map(lambda *m: jnp.mean(jnp.stack(m), axis=0), *metrics)
@@ -301,10 +308,12 @@ def make_update_rule(agent: Agent, replay: LaneReplay, spec: LoopSpec) -> Callab
 
     def scanned_lane(agent_state, buffer_state, keys, hp):
         def one_update(agent_state, pair):
-            return agent.update(agent_state, replay.sample(buffer_state, pair[0], hp), hp, pair[1])
+            batch = replay.sample(buffer_state, pair[0], sampled_with(agent_state, hp))
+            return agent.update(agent_state, batch, hp, pair[1])
 
         def one_block(agent_state, pairs):
-            batches = jax.vmap(lambda k: replay.sample(buffer_state, k, hp))(pairs[:, 0])
+            view = sampled_with(agent_state, hp)  # a block is short: one view for all
+            batches = jax.vmap(lambda k: replay.sample(buffer_state, k, view))(pairs[:, 0])
             return agent.update_block(agent_state, batches, hp, pairs[:, 1])
 
         if block == 1:

@@ -18,7 +18,8 @@ bootstraps from stack(t + m), where m <= n stops early at a `terminated` step (a
 loss or game over: no bootstrap) or before an auto-reset slot (a truncated game:
 bootstrap from its final stack), so a return never crosses into another game. gamma is
 then given to the sampler, which returns the discounted sum as `reward` and
-gamma^m (1 - terminated) as `discount`.
+gamma^m (1 - terminated) as `discount`. A traced `horizon` h <= n may cap m at h too, so
+one buffer serves a horizon that changes during training (BBF's n-step annealing).
 
 `make_frame_buffer` returns a `ReplayBuffer(init, add, sample)` like `buffers.py`'s, with
 the live capacity a state leaf so sweep lanes can wrap at their own memory size.
@@ -159,16 +160,16 @@ def _is_transition(state: BufferState, index: SlotIndex) -> chex.Array:
 
 
 def _transition_at_lanes(
-    layout: FrameLayout, state: BufferState, index: SlotIndex, gamma=None
+    layout: FrameLayout, state: BufferState, index: SlotIndex, gamma=None, horizon=None
 ) -> Transition:
     """Transitions of lane-stacked states (leaves [lanes, ...]; index [lanes, batch];
-    gamma [lanes], read only when n_step > 1).
+    gamma [lanes] and horizon int [lanes] (None: n_step), read only when n_step > 1).
 
     The lane is an explicit gather index, not a vmap axis: XLA CPU runs a gather
     whose operand is vmapped as a slow element-by-element loop (~100 ms per batch).
     """
     if layout.n_step > 1:
-        return _n_step_transition_at_lanes(layout, state, index, gamma)
+        return _n_step_transition_at_lanes(layout, state, index, gamma, horizon)
     num_lanes = index.time.shape[0]
     offsets = jnp.arange(-(STACK - 1), 2)  # t-3 .. t+1
     capacity = state.capacity[:, None, None]
@@ -201,9 +202,10 @@ def _stacks_at(state: BufferState, lane, slot, env) -> chex.Array:
 
 
 def _n_step_transition_at_lanes(
-    layout: FrameLayout, state: BufferState, index: SlotIndex, gamma
+    layout: FrameLayout, state: BufferState, index: SlotIndex, gamma, horizon=None
 ) -> Transition:
-    """`transition_at_lanes` for n_step > 1: m <= n rewards, then stack(t + m)."""
+    """`transition_at_lanes` for n_step > 1: m <= min(n, horizon) rewards, then
+    stack(t + m)."""
     if gamma is None:
         raise ValueError(f"an n-step replay (n_step={layout.n_step}) samples with gamma")
     n_step, num_lanes = layout.n_step, index.time.shape[0]
@@ -219,6 +221,9 @@ def _n_step_transition_at_lanes(
     goes_on = ~terminated[..., :-1] & ~next_is_reset
     ones = jnp.ones_like(goes_on[..., :1])
     counted = jnp.cumprod(jnp.concatenate([ones, goes_on], axis=-1), axis=-1)  # [.., n]
+    if horizon is not None:  # the window stays n slots; rewards past the horizon drop out
+        within = jnp.arange(n_step) < jnp.asarray(horizon, jnp.int32)[:, None, None]
+        counted = counted * within
     m = jnp.sum(counted, axis=-1)  # 1 .. n rewards
     g = jnp.asarray(gamma, jnp.float32)[:, None, None]
     powers = g ** jnp.arange(n_step, dtype=jnp.float32)  # [lanes, 1, n]
@@ -235,11 +240,11 @@ def _n_step_transition_at_lanes(
 
 
 def _transition_at(
-    layout: FrameLayout, state: BufferState, index: SlotIndex, gamma=None
+    layout: FrameLayout, state: BufferState, index: SlotIndex, gamma=None, horizon=None
 ) -> Transition:
     one = jax.tree.map(lambda x: x[None], (state, index))
-    gamma = None if gamma is None else jnp.asarray(gamma)[None]
-    return jax.tree.map(lambda x: x[0], _transition_at_lanes(layout, *one, gamma))
+    gamma, horizon = (None if x is None else jnp.asarray(x)[None] for x in (gamma, horizon))
+    return jax.tree.map(lambda x: x[0], _transition_at_lanes(layout, *one, gamma, horizon))
 
 
 def _sample_index(layout: FrameLayout, state: BufferState, key: chex.PRNGKey) -> SlotIndex:
@@ -254,17 +259,19 @@ def _sample_index(layout: FrameLayout, state: BufferState, key: chex.PRNGKey) ->
     return SlotIndex(_slot_of_age(layout, state, age), env)
 
 
-def _sample(layout: FrameLayout, state: BufferState, key: chex.PRNGKey, gamma=None) -> Transition:
-    return _transition_at(layout, state, _sample_index(layout, state, key), gamma)
+def _sample(
+    layout: FrameLayout, state: BufferState, key: chex.PRNGKey, gamma=None, horizon=None
+) -> Transition:
+    return _transition_at(layout, state, _sample_index(layout, state, key), gamma, horizon)
 
 
 def _sample_lanes(
-    layout: FrameLayout, state: BufferState, keys: chex.PRNGKey, gamma=None
+    layout: FrameLayout, state: BufferState, keys: chex.PRNGKey, gamma=None, horizon=None
 ) -> Transition:
-    """One batch per lane from lane-stacked states; keys [lanes] (gamma [lanes]) ->
-    leaves [lanes, batch]."""
+    """One batch per lane from lane-stacked states; keys [lanes] (gamma, horizon [lanes])
+    -> leaves [lanes, batch]."""
     index = jax.vmap(functools.partial(_sample_index, layout))(state, keys)
-    return _transition_at_lanes(layout, state, index, gamma)
+    return _transition_at_lanes(layout, state, index, gamma, horizon)
 
 
 def make_frame_buffer(
@@ -272,10 +279,11 @@ def make_frame_buffer(
 ) -> "FrameReplay":
     """A frame ring of `memory_size // num_envs` time slots x `num_envs` envs.
 
-    add(state, FrameItem) writes one time slot; sample(state, key, gamma=None) ->
-    Transition with obs/next_obs uint8 [batch, 4, 84, 84], action int32 [batch], reward
-    float32, terminated bool (and, for n_step > 1, discount float32: gamma is then
-    required). The buffer needs more than `reserved_slots(n_step)` filled slots to sample.
+    add(state, FrameItem) writes one time slot; sample(state, key, gamma=None,
+    horizon=None) -> Transition with obs/next_obs uint8 [batch, 4, 84, 84], action int32
+    [batch], reward float32, terminated bool (and, for n_step > 1, discount float32:
+    gamma is then required, and an int horizon in 1..n_step caps the rewards summed).
+    The buffer needs more than `reserved_slots(n_step)` filled slots to sample.
     """
     max_slots = memory_size // num_envs
     if n_step < 1:
@@ -324,10 +332,17 @@ class FrameReplay(NamedTuple):
 
 def laned_frames(buffer: FrameReplay) -> LaneReplay:
     """The frame replay as the training loop uses it: every lane sampled in one gather;
-    an n-step replay reads each lane's `gamma` to sum the rewards."""
+    an n-step replay reads each lane's `gamma` (and an `NStepView`'s horizon) to sum the
+    rewards."""
+
+    def args(hparams):
+        return hparams.gamma, getattr(hparams, "horizon", None)
+
     return LaneReplay(
         init=buffer.init,
         add_lanes=buffer.add_lanes,
-        sample=lambda state, key, hparams: buffer.sample(state, key, hparams.gamma),
-        sample_lanes=lambda states, keys, hparams: buffer.sample_lanes(states, keys, hparams.gamma),
+        sample=lambda state, key, hparams: buffer.sample(state, key, *args(hparams)),
+        sample_lanes=lambda states, keys, hparams: buffer.sample_lanes(
+            states, keys, *args(hparams)
+        ),
     )

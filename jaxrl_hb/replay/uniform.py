@@ -47,6 +47,14 @@ class LaneReplay(NamedTuple):
     sample_lanes: Callable
 
 
+class NStepView(NamedTuple):
+    """What an n-step replay samples with when an agent anneals them (`Agent.replay_view`):
+    gamma float32 and horizon int32 (1..n_step), each a scalar per lane."""
+
+    gamma: chex.Array
+    horizon: chex.Array
+
+
 def _check_positive(name: str, value: int) -> None:
     if not isinstance(value, int) or value < 1:
         raise ValueError(f"{name}={value!r} must be a positive integer")

@@ -12,6 +12,10 @@ updates and Adam's state restarts, while the convolutional encoder keeps its wei
 `encoder_keep` < 1, moves that far towards a fresh draw (BBF's shrink and perturb,
 Schwarzer et al. 2023). `weight_decay` > 0 adds AdamW's decoupled decay
 (Loshchilov and Hutter 2019): every update also subtracts lr * weight_decay * params.
+With `anneal_updates` > 0 the n-step horizon falls and the discount rises over that
+many updates after the start and after every reset (BBF's annealing, Schwarzer et al.
+2023: 10 -> 3 and 0.97 -> 0.997 over 10k updates): both move geometrically, the
+discount through its horizon 1 / (1 - gamma), and the replay sums the rewards with them.
 Actions are epsilon-greedy, epsilon falling linearly from `epsilon_start` to
 `epsilon_end` over the first `explore_steps` env steps (the paper: 1 -> 0.1 over 800k).
 """
@@ -27,6 +31,7 @@ from flax import struct
 
 from jaxrl_hb.core.agent import Agent, apply_lr, select_tree
 from jaxrl_hb.core.trees import PyTree, Transition
+from jaxrl_hb.replay.uniform import NStepView
 
 # Adam's epsilon from Dopamine's DQN (1.5e-4, i.e. 0.01 / batch 32): the default 1e-8
 # makes early updates of rarely rewarded Atari Q-values needlessly jumpy.
@@ -106,6 +111,25 @@ def apply_gradients(
     )
 
 
+def geometric_schedule(since: chex.Array, span: int, start, end) -> chex.Array:
+    """float32: start * (end / start) ** min(since / span, 1), from start at 0 to end at
+    `span` updates and after (start, end > 0)."""
+    frac = jnp.clip(jnp.asarray(since, jnp.float32) / span, 0.0, 1.0)
+    start = jnp.asarray(start, jnp.float32)
+    return start * (jnp.asarray(end, jnp.float32) / start) ** frac
+
+
+def annealed_view(
+    since: chex.Array, span: int, n_start: int, n_end: int, gamma_start, gamma_end
+) -> NStepView:
+    """The horizon (int32, rounded) and discount `since` updates into an annealing of
+    `span` updates: n from n_start to n_end, 1 - gamma from 1 - gamma_start to
+    1 - gamma_end, each geometrically (`geometric_schedule`)."""
+    horizon = jnp.round(geometric_schedule(since, span, n_start, n_end)).astype(jnp.int32)
+    one_minus = geometric_schedule(since, span, 1.0 - gamma_start, 1.0 - gamma_end)
+    return NStepView(gamma=1.0 - one_minus, horizon=horizon)
+
+
 # The key stream of the resets' fresh draws, folded into the update's key.
 RESET_STREAM = 7
 
@@ -148,6 +172,10 @@ def make_dqn(
     reset_every: int = 0,
     encoder_keep: float = 1.0,
     weight_decay: float = 0.0,
+    anneal_updates: int = 0,
+    n_step: int = 1,
+    n_step_final: int = 0,
+    gamma_start: float = 0.0,
 ):
     """Build DQN's pure functions for a Q-network mapping obs [..., *obs_shape] -> [..., A].
 
@@ -167,6 +195,10 @@ def make_dqn(
     encoder_keep: at a reset the encoder becomes encoder_keep * its weights +
     (1 - encoder_keep) * the fresh draw's (`reset_dense_layers`); 1: kept.
     weight_decay: AdamW's decoupled decay per update (`apply_gradients`); 0: none.
+    anneal_updates: updates after the start and after each reset over which the replay's
+    horizon falls from n_step to n_step_final (0: kept at n_step) and the discount rises
+    from gamma_start to hparams.gamma (0: gamma throughout); `replay_view` gives both.
+    0: no annealing, no `replay_view`.
     """
 
     def init(key: chex.PRNGKey, hparams: HParams) -> DQNState:
@@ -192,6 +224,22 @@ def make_dqn(
 
     online_argmax = double and not shared_target
 
+    def replay_view(state: DQNState, hparams: HParams) -> NStepView:
+        # Updates since the last reset (a reset lands when the count reaches a multiple).
+        since = state.updates % reset_every if reset_every else state.updates
+        return annealed_view(
+            since,
+            anneal_updates,
+            n_step,
+            n_step_final or n_step,
+            gamma_start or hparams.gamma,
+            hparams.gamma,
+        )
+
+    def discount(state: DQNState, hparams: HParams) -> chex.Array:
+        """The one-step targets' gamma (an n-step batch brings its own discount)."""
+        return replay_view(state, hparams).gamma if anneal_updates else hparams.gamma
+
     def update(state: DQNState, batch: Transition, hparams: HParams, key: chex.PRNGKey):
         # Without augmentation DQN's update is deterministic given the batch.
         if augment is not None:
@@ -200,7 +248,7 @@ def make_dqn(
                 obs=augment(obs_key, batch.obs), next_obs=augment(next_key, batch.next_obs)
             )
         next_q = next_value(q_network, online_argmax, state, batch.next_obs)
-        target_q = td_target(batch, next_q, hparams.gamma)
+        target_q = td_target(batch, next_q, discount(state, hparams))
         (loss, q), grads = jax.value_and_grad(td_loss, has_aux=True)(
             state.params, q_network, batch, target_q
         )
@@ -225,4 +273,5 @@ def make_dqn(
         greedy=greedy,
         update=update,
         exploration=epsilon_at,
+        replay_view=replay_view if anneal_updates else None,
     )

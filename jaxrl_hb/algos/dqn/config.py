@@ -49,6 +49,23 @@ class DQNSettings:
         "n-step returns: sum up to n rewards, cut at a life loss or game end",
         check=positive_integer("a positive integer (1: one-step targets)"),
     )
+    anneal_updates: int = setting(
+        0,
+        "gradient updates after the start and after each reset over which the n-step "
+        "horizon falls to n-step-final and the discount rises from gamma-start to gamma, "
+        "both geometrically (BBF: 10000; 0: no annealing)",
+        check=at_least(0, "0 (no annealing) or a positive number of updates"),
+    )
+    n_step_final: int = setting(
+        0,
+        "the n-step horizon at the end of each annealing (BBF: 3; 0: n-step throughout)",
+        check=at_least(0, "0 (n-step throughout) or a horizon from 1 to n-step"),
+    )
+    gamma_start: float = setting(
+        0.0,
+        "the discount at the start of each annealing (BBF: 0.97; 0: gamma throughout)",
+        check=in_range(0, 1, high_open=True),
+    )
     dueling: bool = setting(False, "dueling Q head: value and advantage streams")
     augment: bool = setting(
         False, "random shifts (+-4 px, edge padded) of s and s' in every update (DrQ)"
@@ -195,6 +212,13 @@ def env_steps_per_chunk(config) -> int:
 def validate(config) -> None:
     """Raise ConfigError naming the first bad relation between DQN fields, or a shared
     field DQN cannot take (each field's own check has run: `fields.check_fields`)."""
+    if config.n_step_final > config.n_step:
+        reject(config, "n_step_final", f"at most n-step ({config.n_step}): the horizon falls")
+    if (config.n_step_final or config.gamma_start) and not config.anneal_updates:
+        field = "n_step_final" if config.n_step_final else "gamma_start"
+        reject(config, field, "0 unless anneal-updates is set (it is where annealing ends)")
+    if config.anneal_updates and not (config.n_step_final or config.gamma_start):
+        reject(config, "anneal_updates", "0 unless n-step-final or gamma-start says what to anneal")
     if config.encoder_keep != 1.0 and not config.reset_every:
         reject(config, "encoder_keep", "1 unless reset-every is set (the share is kept at a reset)")
     big = max(config.num_envs, config.train_frequency)

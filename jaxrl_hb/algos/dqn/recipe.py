@@ -110,6 +110,10 @@ def build_agent(config):
         reset_every=config.reset_every,
         encoder_keep=config.encoder_keep,
         weight_decay=config.weight_decay,
+        anneal_updates=config.anneal_updates,
+        n_step=config.n_step,
+        n_step_final=config.n_step_final,
+        gamma_start=config.gamma_start,
     )
 
 

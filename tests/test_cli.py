@@ -188,6 +188,8 @@ BAD_INPUTS = [
     ),
     (["--algo", "dqn", "--gamma-start", "1", "--anneal-updates", "9"], "gamma-start=1.0 is"),
     (["--anneal-updates", "100"], "anneal-updates"),  # DQN only
+    (["--algo", "dqn", "--policy-average-tau", "1.5"], "policy-average-tau=1.5 is invalid"),
+    (["--policy-average-tau", "0.01"], "policy-average-tau"),  # DQN only
     (["--total-steps", "0"], "total-steps=0"),
     (["--batch-size", "0"], "batch-size=0"),
     (["--memory-size", "-5"], "memory-size=-5"),

@@ -4,7 +4,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxrl_hb.algos.ddpg.agent import soft_update, td_target
+from jaxrl_hb.algos.ddpg.agent import td_target
+from jaxrl_hb.core.agent import soft_update
 from jaxrl_hb.core.trees import Transition
 
 from helpers import probe_hparams, probe_trainer

@@ -6,7 +6,13 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxrl_hb.algos.dqn.agent import RESET_STREAM, annealed_view, epsilon_at, make_dqn
+from jaxrl_hb.algos.dqn.agent import (
+    RESET_STREAM,
+    annealed_view,
+    epsilon_at,
+    evaluated,
+    make_dqn,
+)
 from jaxrl_hb.algos.dqn.networks import MLPQNetwork, NatureQNetwork
 from jaxrl_hb.core.networks import lecun_normal_1d
 from jaxrl_hb.core.trees import Transition
@@ -410,3 +416,54 @@ def test_one_step_targets_take_the_annealed_discount():
     assert not np.array_equal(
         other.params["params"]["Dense_1"]["kernel"], got.params["params"]["Dense_1"]["kernel"]
     )
+
+
+def test_an_averaged_q_network_trains_as_the_plain_one_and_evaluates_as_its_average():
+    """policy_average_tau 0.25: the params are the plain DQN's bit for bit, the average
+    is the Polyak sequence of them, `greedy` acts with the average while `act` (training)
+    acts with the params, and `without_average` gives the params back to evaluation."""
+    net, batch = TinyConvQ(), _tiny_batch()
+    hp = dqn_hparams(lr=0.05, epsilon_start=0.0, epsilon_end=0.0)
+    plain = make_dqn(net, batch.obs[0], 3)
+    averaging = make_dqn(net, batch.obs[0], 3, policy_average_tau=0.25)
+    a = plain.init(jax.random.key(1), hp)
+    b = averaging.init(jax.random.key(1), hp)
+    assert a.average_params == {}
+    want = a.params
+    for n in range(3):
+        key = jax.random.key(20 + n)
+        a, _ = jax.jit(plain.update)(a, batch, hp, key)
+        b, _ = jax.jit(averaging.update)(b, batch, hp, key)
+        want = jax.tree.map(lambda avg, p: 0.25 * p + 0.75 * avg, want, a.params)
+    assert all(jax.tree.leaves(jax.tree.map(np.array_equal, a.params, b.params)))
+    for got, ref in zip(jax.tree.leaves(b.average_params), jax.tree.leaves(want)):
+        np.testing.assert_allclose(got, ref, rtol=1e-6, atol=1e-7)
+    # Which network acts: give the state an average far from its params (another draw).
+    obs = jax.random.uniform(jax.random.key(5), (64, 6, 6, 2))
+    other = b.replace(average_params=net.init(jax.random.key(99), obs[:1]))
+    by_average = np.asarray(jnp.argmax(net.apply(other.average_params, obs), axis=-1))
+    by_params = np.asarray(jnp.argmax(net.apply(other.params, obs), axis=-1))
+    assert (by_average != by_params).any()  # the two networks disagree somewhere
+    np.testing.assert_array_equal(averaging.greedy(other, obs), by_average)
+    np.testing.assert_array_equal(averaging.act(other, obs, jax.random.key(0), hp, 0), by_params)
+    np.testing.assert_array_equal(
+        averaging.act(evaluated(other), obs, jax.random.key(0), hp, 0), by_average
+    )
+    np.testing.assert_array_equal(
+        averaging.greedy(averaging.without_average(other), obs), by_params
+    )
+    assert plain.without_average is None
+
+
+def test_a_reset_restarts_the_average_with_the_network():
+    net, batch = TinyConvQ(), _tiny_batch()
+    agent = make_dqn(net, batch.obs[0], 3, reset_every=2, policy_average_tau=0.1)
+    hp = dqn_hparams(lr=0.05)
+    state = agent.init(jax.random.key(1), hp)
+    state, _ = jax.jit(agent.update)(state, batch, hp, jax.random.key(2))
+    assert not np.array_equal(
+        state.average_params["params"]["Dense_1"]["kernel"],
+        state.params["params"]["Dense_1"]["kernel"],
+    )
+    state, _ = jax.jit(agent.update)(state, batch, hp, jax.random.key(3))  # the reset
+    assert all(jax.tree.leaves(jax.tree.map(np.array_equal, state.average_params, state.params)))

@@ -60,10 +60,13 @@ def test_dqn_run_directory(dqn_run):
 def test_dqn_evaluate_replays_the_final_eval_and_resume_continues(dqn_run, tmp_path, capsys):
     run, _, proc = dqn_run
     assert proc.returncode == 0, proc.stderr[-3000:]
-    # A Q-network has no actor to evaluate instead of an average: one line, exit 2.
+    # A run without --policy-average-tau has no average to set aside: one line, exit 2.
     assert evaluate.main([str(run), "--trained-actor"]) == 2
     err = capsys.readouterr().err
-    assert err == f"error: --trained-actor: run_dir={str(run)!r} is a dqn run: it has no actor\n"
+    assert err == (
+        f"error: --trained-actor: run_dir={str(run)!r} has no averaged policy "
+        "(--policy-average-tau): its greedy policy is the trained one already\n"
+    )
     out = tmp_path / "run"
     shutil.copytree(run, out)
     result = json.loads((out / "eval.json").read_text())
@@ -159,3 +162,25 @@ def test_data_efficient_preset_is_drq_epsilon():
     for preset in ("paper", "nature"):
         other = parse_config(["--algo", "dqn", "--preset", preset])
         assert (other.n_step, other.dueling, other.augment) == (1, False, False)
+
+
+def test_an_averaged_q_network_run_also_evaluates_the_network_itself(tmp_path):
+    """With --policy-average-tau the periodic evaluation plays the same pixel-probe games
+    twice: by the average (eval_return) and by the trained network (eval_return_actor).
+    Training is unchanged by the average, so the latter equals a plain run's eval_return,
+    and `evaluate --trained-actor` replays the plain run's final games."""
+    from helpers import DQN_TINY
+
+    tiny = [*DQN_TINY, "--seed", "2", "--eval-every", "48", "--lr", "0.01"]
+    assert main([*tiny, "--out", str(tmp_path / "plain")]) == 0
+    assert main([*tiny, "--policy-average-tau", "0.05", "--out", str(tmp_path / "avg")]) == 0
+    plain, averaged = (
+        [r for r in _records(tmp_path / run) if "eval_return" in r] for run in ("plain", "avg")
+    )
+    assert [r["env_step"] for r in averaged] == [48, 96] == [r["env_step"] for r in plain]
+    assert all("eval_return_actor" not in r for r in plain)
+    assert [r["eval_return_actor"] for r in averaged] == [r["eval_return"] for r in plain]
+    assert evaluate.main([str(tmp_path / "avg"), "--trained-actor", "--no-video"]) == 0
+    played = tmp_path / "avg" / "evaluations" / "step_96_trained_actor" / "eval.json"
+    games = lambda path: json.loads(path.read_text())["lanes"][0]["returns"]  # noqa: E731
+    assert games(played) == json.loads((tmp_path / "plain" / "eval.json").read_text())["returns"]

@@ -30,21 +30,22 @@ def plot_run(records: list[dict], plots_dir: str, title: str) -> list[str]:
     for name, rows in lanes.items():
         prefix = "" if len(lanes) == 1 else f"{name}: "
         line = ax.plot(*series(rows, "episode_return"), label=f"{prefix}training return")[0]
-        # eval_return_actor: eval_return is of an averaged actor, this of the actor itself
+        # eval_return_actor: eval_return is of an averaged policy (DDPG's actor, DQN's
+        # Q-network), this of the trained one itself
         averaged = any(r.get("eval_return_actor") is not None for r in rows)
         if any(r.get("eval_return") is not None for r in rows):
             ax.plot(
                 *series(rows, "eval_return"),
                 "o--",
                 color=line.get_color(),
-                label=f"{prefix}greedy return{' of the averaged actor' if averaged else ''} (eval)",
+                label=f"{prefix}greedy return{' of the average' if averaged else ''} (eval)",
             )
         if averaged:
             ax.plot(
                 *series(rows, "eval_return_actor"),
                 "x:",
                 color=line.get_color(),
-                label=f"{prefix}greedy return of the trained actor (eval)",
+                label=f"{prefix}greedy return of the trained policy (eval)",
             )
     ax.set_xlabel("env steps")
     ax.set_ylabel("return")

@@ -54,3 +54,13 @@ def apply_lr(updates: PyTree, lr: chex.Array) -> PyTree:
 def select_tree(pred: chex.Array, on_true: PyTree, on_false: PyTree) -> PyTree:
     """Leafwise `where(pred, on_true, on_false)`: a branch-free cond that vmaps."""
     return jax.tree.map(lambda a, b: jnp.where(pred, a, b), on_true, on_false)
+
+
+def soft_update(target: PyTree, online: PyTree, tau: chex.Array) -> PyTree:
+    """Polyak averaging: target <- tau * online + (1 - tau) * target, leaf by leaf; a
+    leaf that is not floating (batch renorm's int32 step counts) is taken from `online`."""
+
+    def one(t, o):
+        return tau * o + (1.0 - tau) * t if jnp.issubdtype(o.dtype, jnp.floating) else o
+
+    return jax.tree.map(one, target, online)

@@ -41,7 +41,8 @@ def parse_args(argv):
     parser.add_argument(
         "--trained-actor",
         action="store_true",
-        help="for a run with --actor-average-tau: play the trained actor, not its average",
+        help="for a run with --actor-average-tau (DDPG) or --policy-average-tau (DQN): play "
+        "the trained actor or Q-network, not its average",
     )
     parser.add_argument(
         "--native",
@@ -91,14 +92,12 @@ def prepare(argv) -> EvalPlan:
         config = dataclasses.replace(config, eval_episodes=args.episodes)
     lanes = tuple(validate_sweep(validate(config)))
     if args.trained_actor:
-        if not hasattr(config, "actor_average_tau"):  # a Q-network's greedy policy
+        # DDPG averages its actor, DQN its Q-network: each run has one of the two settings.
+        flag = "actor_average_tau" if hasattr(config, "actor_average_tau") else "policy_average_tau"
+        if not getattr(config, flag):
             raise ConfigError(
-                f"--trained-actor: run_dir={args.run_dir!r} is a {config.algo} run: it has no actor"
-            )
-        if not config.actor_average_tau:
-            raise ConfigError(
-                f"--trained-actor: run_dir={args.run_dir!r} has no averaged actor "
-                "(--actor-average-tau): its greedy policy is the trained actor already"
+                f"--trained-actor: run_dir={args.run_dir!r} has no averaged policy "
+                f"(--{flag.replace('_', '-')}): its greedy policy is the trained one already"
             )
     checkpoints = os.path.join(args.run_dir, rundir.CHECKPOINT_DIR)
     steps = checkpoint.finished_steps(checkpoints)

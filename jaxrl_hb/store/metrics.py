@@ -4,8 +4,8 @@ notebook), their grouping by lane, and the one list of plotted metrics.
 A record is one lane's chunk: env_step, episodes, episode_return, episode_length,
 updates and wall_time; each agent metric its update returned; `eval_return` when a
 periodic evaluation ran (and `eval_return_actor`, the same games played by the trained
-actor, when `eval_return` is of its average); and in a sweep `lane` plus the lane's seed
-and swept values.
+actor or Q-network, when `eval_return` is of its average); and in a sweep `lane` plus
+the lane's seed and swept values.
 """
 
 import gzip

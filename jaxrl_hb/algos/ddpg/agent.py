@@ -29,7 +29,7 @@ import optax
 from flax import struct
 
 from jaxrl_hb.algos.ddpg.networks import Actor, Critic, RenormActor, RenormCritic
-from jaxrl_hb.core.agent import Agent, apply_lr, select_tree
+from jaxrl_hb.core.agent import Agent, apply_lr, select_tree, soft_update
 from jaxrl_hb.core.networks import unit_norm_hidden_layers
 from jaxrl_hb.core.trees import PyTree, Transition
 
@@ -51,16 +51,6 @@ class DDPGState:
     actor_opt_state: PyTree
     critic_opt_state: PyTree
     updates: chex.Array  # int32 scalar: gradient updates done
-
-
-def soft_update(target: PyTree, online: PyTree, tau: chex.Array) -> PyTree:
-    """Polyak averaging: target <- tau * online + (1 - tau) * target, leaf by leaf; a
-    leaf that is not floating (batch renorm's int32 step counts) is taken from `online`."""
-
-    def one(t, o):
-        return tau * o + (1.0 - tau) * t if jnp.issubdtype(o.dtype, jnp.floating) else o
-
-    return jax.tree.map(one, target, online)
 
 
 def ensemble_q(critic, critic_params, obs, action) -> chex.Array:

@@ -16,6 +16,11 @@ With `anneal_updates` > 0 the n-step horizon falls and the discount rises over t
 many updates after the start and after every reset (BBF's annealing, Schwarzer et al.
 2023: 10 -> 3 and 0.97 -> 0.997 over 10k updates): both move geometrically, the
 discount through its horizon 1 / (1 - gamma), and the replay sums the rewards with them.
+With `policy_average_tau` > 0 evaluation, videos and exports act with a Polyak average
+of the Q-network (moved at that rate per update; restarted with the network at a reset,
+since a fresh head and an old one average to neither), while training acts with the
+network itself; the periodic evaluation then also plays the network itself on the same
+games (recorded as `eval_return_actor`).
 Actions are epsilon-greedy, epsilon falling linearly from `epsilon_start` to
 `epsilon_end` over the first `explore_steps` env steps (the paper: 1 -> 0.1 over 800k).
 """
@@ -29,7 +34,7 @@ import optax
 from flax import linen as nn
 from flax import struct
 
-from jaxrl_hb.core.agent import Agent, apply_lr, select_tree
+from jaxrl_hb.core.agent import Agent, apply_lr, select_tree, soft_update
 from jaxrl_hb.core.trees import PyTree, Transition
 from jaxrl_hb.replay.uniform import NStepView
 
@@ -52,6 +57,21 @@ class DQNState:
     target_params: PyTree
     opt_state: PyTree
     updates: chex.Array  # int32 scalar
+    # The Polyak average that evaluation acts with ({}: none, evaluation acts with params).
+    average_params: PyTree = struct.field(default_factory=dict)
+
+
+def evaluated(state: DQNState) -> DQNState:
+    """The state evaluation acts with: its network replaced by the average, if it keeps
+    one (the check is on the tree's structure, so it is static under jit)."""
+    return state.replace(params=state.average_params) if state.average_params else state
+
+
+def without_average(state: DQNState) -> DQNState:
+    """The state whose evaluation acts with the trained network itself: the average
+    replaced by the params, which have its structure, so a compiled evaluation runs it
+    as it is. Any leading [lanes] axis is kept."""
+    return state.replace(average_params=state.params)
 
 
 _adam = optax.scale_by_adam(eps=ADAM_EPS)
@@ -103,7 +123,7 @@ def apply_gradients(
     params = optax.apply_updates(state.params, apply_lr(updates, hparams.lr))
     count = state.updates + 1
     refresh = count % hparams.target_update_every == 0
-    return DQNState(
+    return state.replace(
         params=params,
         target_params=select_tree(refresh, params, state.target_params),
         opt_state=opt_state,
@@ -176,6 +196,7 @@ def make_dqn(
     n_step: int = 1,
     n_step_final: int = 0,
     gamma_start: float = 0.0,
+    policy_average_tau: float = 0.0,
 ):
     """Build DQN's pure functions for a Q-network mapping obs [..., *obs_shape] -> [..., A].
 
@@ -199,6 +220,8 @@ def make_dqn(
     horizon falls from n_step to n_step_final (0: kept at n_step) and the discount rises
     from gamma_start to hparams.gamma (0: gamma throughout); `replay_view` gives both.
     0: no annealing, no `replay_view`.
+    policy_average_tau: the rate of the average that `greedy` and evaluation (`evaluated`)
+    act with, moved after every update; 0: none, they act with the network itself.
     """
 
     def init(key: chex.PRNGKey, hparams: HParams) -> DQNState:
@@ -209,18 +232,24 @@ def make_dqn(
             target_params=params,
             opt_state=_adam.init(params),
             updates=jnp.zeros((), jnp.int32),
+            average_params=params if policy_average_tau else {},
         )
 
+    def argmax_q(params, obs: chex.Array) -> chex.Array:
+        return jnp.argmax(q_network.apply(params, obs), axis=-1).astype(jnp.int32)
+
     def greedy(state: DQNState, obs: chex.Array) -> chex.Array:
-        return jnp.argmax(q_network.apply(state.params, obs), axis=-1).astype(jnp.int32)
+        """Greedy actions [envs] of the network evaluation acts with (`evaluated`)."""
+        return argmax_q(evaluated(state).params, obs)
 
     def act(state: DQNState, obs, key, hparams: HParams, env_step) -> chex.Array:
-        """Epsilon-greedy actions [envs] for obs [envs, ...]."""
+        """Epsilon-greedy actions [envs] for obs [envs, ...], by the network itself
+        (evaluation passes `evaluated(state)`)."""
         explore_key, action_key = jax.random.split(key)
         n = obs.shape[0]
         random_action = jax.random.randint(action_key, (n,), 0, num_actions, jnp.int32)
         explore = jax.random.uniform(explore_key, (n,)) < epsilon_at(hparams, env_step)
-        return jnp.where(explore, random_action, greedy(state, obs))
+        return jnp.where(explore, random_action, argmax_q(state.params, obs))
 
     online_argmax = double and not shared_target
 
@@ -253,6 +282,9 @@ def make_dqn(
             state.params, q_network, batch, target_q
         )
         state = apply_gradients(state, grads, hparams, weight_decay)
+        if policy_average_tau:
+            average = soft_update(state.average_params, state.params, policy_average_tau)
+            state = state.replace(average_params=average)
         if reset_every:
             state = jax.lax.cond(
                 state.updates % reset_every == 0,
@@ -265,7 +297,8 @@ def make_dqn(
     def reset(state: DQNState, key: chex.PRNGKey) -> DQNState:
         fresh = q_network.init(key, obs_example[None])
         params = reset_dense_layers(state.params, fresh, encoder_keep)
-        return state.replace(params=params, opt_state=_adam.init(params))
+        state = state.replace(params=params, opt_state=_adam.init(params))
+        return state.replace(average_params=params) if policy_average_tau else state
 
     return Agent(
         init=init,
@@ -274,4 +307,5 @@ def make_dqn(
         update=update,
         exploration=epsilon_at,
         replay_view=replay_view if anneal_updates else None,
+        without_average=without_average if policy_average_tau else None,
     )

@@ -66,6 +66,14 @@ class DQNSettings:
         "the discount at the start of each annealing (BBF: 0.97; 0: gamma throughout)",
         check=in_range(0, 1, high_open=True),
     )
+    policy_average_tau: float = setting(
+        0.0,
+        "evaluation, videos and exports act with a Polyak average of the Q-network, "
+        "moved at this rate per update and restarted at a reset; the periodic evaluation "
+        "also plays the network itself (eval_return_actor); training is unchanged (0: "
+        "the network itself)",
+        check=in_range(0, 1),
+    )
     dueling: bool = setting(False, "dueling Q head: value and advantage streams")
     augment: bool = setting(
         False, "random shifts (+-4 px, edge padded) of s and s' in every update (DrQ)"

@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxrl_hb.algos.base import Policy, Runtime
-from jaxrl_hb.algos.dqn.agent import make_dqn
+from jaxrl_hb.algos.dqn.agent import evaluated, make_dqn
 from jaxrl_hb.algos.dqn.augment import random_shift
 from jaxrl_hb.algos.dqn.config import env_steps_per_chunk, to_hparams
 from jaxrl_hb.algos.dqn.networks import NatureQNetwork
@@ -114,6 +114,7 @@ def build_agent(config):
         n_step=config.n_step,
         n_step_final=config.n_step_final,
         gamma_start=config.gamma_start,
+        policy_average_tau=config.policy_average_tau,
     )
 
 
@@ -254,7 +255,8 @@ def memory_settings(config) -> dict[str, str]:
 
 def make_eval_actions(agent, config):
     """actions(agent_state [lanes], obs [lanes, n, 4, 84, 84], keys [lanes], step) -> [lanes, n]:
-    the agent's own epsilon-greedy `act`, with epsilon held at `eval_epsilon`."""
+    the agent's own epsilon-greedy `act`, with epsilon held at `eval_epsilon`, by the
+    network evaluation acts with (`evaluated`: the average, where the run keeps one)."""
     eps = config.eval_epsilon
     eval_hparams = to_hparams(dataclasses.replace(config, epsilon_start=eps, epsilon_end=eps))
 
@@ -263,7 +265,7 @@ def make_eval_actions(agent, config):
         step_keys = jax.vmap(jax.random.fold_in, (0, None))(keys, step)
 
         def one_lane(state, lane_obs, key):
-            return agent.act(state, lane_obs, key, eval_hparams, 0)
+            return agent.act(evaluated(state), lane_obs, key, eval_hparams, 0)
 
         num_lanes = obs.shape[0]
         unrolled = lanes_unrolled(config, num_lanes)

@@ -6,8 +6,9 @@ one episode. Only the agent is read from the checkpoint (never the replay), and 
 the training wrote is touched: results go to RUN_DIR/evaluations/step_<N>/ as eval.json
 and lane<L>.mp4. With the run's own episode count, the returns at the final checkpoint
 are the ones in the run's eval.json (same keys, same games). `--trained-actor` plays a
-run with an averaged actor (`--actor-average-tau`) through the trained actor instead of
-its average, on the same games, into RUN_DIR/evaluations/step_<N>_trained_actor/.
+run with an averaged actor or Q-network (`--actor-average-tau`, `--policy-average-tau`)
+through the trained one instead of its average, on the same games, into
+RUN_DIR/evaluations/step_<N>_trained_actor/.
 
 With `--native` the policy of one lane (or an exported policy) plays gymnasium's own env
 instead (`launch/native.py`): results go to RUN_DIR/evaluations/native_step_<N>_lane<L>/ (or
@@ -41,8 +42,8 @@ def parse_args(argv):
     parser.add_argument(
         "--trained-actor",
         action="store_true",
-        help="for a run with --actor-average-tau (DDPG) or --policy-average-tau (DQN): play "
-        "the trained actor or Q-network, not its average",
+        help="for a run with an averaged policy (--actor-average-tau or "
+        "--policy-average-tau): play the trained actor or Q-network, not its average",
     )
     parser.add_argument(
         "--native",
@@ -92,7 +93,7 @@ def prepare(argv) -> EvalPlan:
         config = dataclasses.replace(config, eval_episodes=args.episodes)
     lanes = tuple(validate_sweep(validate(config)))
     if args.trained_actor:
-        # DDPG averages its actor, DQN its Q-network: each run has one of the two settings.
+        # An averaged actor or an averaged Q-network: a run's config has one of the two.
         flag = "actor_average_tau" if hasattr(config, "actor_average_tau") else "policy_average_tau"
         if not getattr(config, flag):
             raise ConfigError(

@@ -325,9 +325,16 @@ def test_a_shared_target_equals_a_target_copied_every_update():
         state = agent.init(jax.random.key(0), hp)
         for n in range(5):
             state, _ = jax.jit(agent.update)(state, batch, hp, jax.random.key(n))
-        states.append(state.params)
-    for a, b in zip(jax.tree.leaves(states[0]), jax.tree.leaves(states[1])):
+        states.append(state)
+    copied, shared = states
+    for a, b in zip(jax.tree.leaves(copied.params), jax.tree.leaves(shared.params), strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+    # The copied target follows the params; the shared one keeps no copy: init's stays.
+    for a, b in zip(jax.tree.leaves(copied.target_params), jax.tree.leaves(copied.params)):
+        np.testing.assert_array_equal(a, b)
+    initial = agent.init(jax.random.key(0), hp).params
+    for a, b in zip(jax.tree.leaves(shared.target_params), jax.tree.leaves(initial), strict=True):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_random_shift_moves_each_stack_by_its_own_offset_within_the_edge_padding():

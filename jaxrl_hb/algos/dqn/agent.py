@@ -54,6 +54,8 @@ HParams = PyTree
 @struct.dataclass
 class DQNState:
     params: PyTree
+    # Q': with a shared target (make_dqn's shared_target) Q' is Q and this copy is not
+    # kept (it stays as init drew it; the leaf stays, so checkpoints keep one layout).
     target_params: PyTree
     opt_state: PyTree
     updates: chex.Array  # int32 scalar
@@ -90,11 +92,13 @@ def td_loss(params, q_network, batch: Transition, target_q: chex.Array):
     return jnp.mean(optax.huber_loss(q, target_q)), q
 
 
-def next_value(q_network, online_argmax: bool, state: DQNState, next_obs) -> chex.Array:
-    """[batch]: Q'(s', a*) with a* the online argmax (double DQN) or the target's."""
-    next_target_q = q_network.apply(state.target_params, next_obs)  # [batch, A]
+def next_value(q_network, online_argmax: bool, params, target_params, next_obs) -> chex.Array:
+    """[batch]: Q'(s', a*) with a* the online argmax (double DQN) or the target's.
+
+    params, target_params: the online network's and Q''s (the same tree when shared)."""
+    next_target_q = q_network.apply(target_params, next_obs)  # [batch, A]
     if online_argmax:
-        next_action = jnp.argmax(q_network.apply(state.params, next_obs), axis=-1)
+        next_action = jnp.argmax(q_network.apply(params, next_obs), axis=-1)
     else:
         next_action = jnp.argmax(next_target_q, axis=-1)
     return jnp.take_along_axis(next_target_q, next_action[:, None], axis=-1)[:, 0]
@@ -110,12 +114,18 @@ def td_target(batch: Transition, next_q: chex.Array, gamma: chex.Array) -> chex.
 
 
 def apply_gradients(
-    state: DQNState, grads, hparams: HParams, weight_decay: float = 0.0
+    state: DQNState,
+    grads,
+    hparams: HParams,
+    weight_decay: float = 0.0,
+    keep_target: bool = True,
 ) -> DQNState:
     """One Adam step at hparams.lr; the target takes the params every target_update_every.
 
     weight_decay: AdamW's decoupled decay, a constant (0: none, and no op is added), so
     each update also subtracts lr * weight_decay * params from every parameter.
+    keep_target: False when Q' is Q (a shared target): the copy is left as it is, which
+    saves a select over every parameter per update.
     """
     updates, opt_state = _adam.update(grads, state.opt_state)
     if weight_decay:
@@ -123,9 +133,10 @@ def apply_gradients(
     params = optax.apply_updates(state.params, apply_lr(updates, hparams.lr))
     count = state.updates + 1
     refresh = count % hparams.target_update_every == 0
+    target = select_tree(refresh, params, state.target_params) if keep_target else None
     return state.replace(
         params=params,
-        target_params=select_tree(refresh, params, state.target_params),
+        target_params=state.target_params if target is None else target,
         opt_state=opt_state,
         updates=count,
     )
@@ -204,7 +215,8 @@ def make_dqn(
     augment(key, obs [batch, ...]) -> obs: applied to s and s' with their own keys in
     every update (e.g. `augment.random_shift`); None: no augmentation.
     shared_target: the caller guarantees the target is refreshed on every update
-    (target_update_every == 1), so Q' = Q and s' needs one forward pass, not two.
+    (target_update_every == 1), so Q' = Q: s' needs one forward pass, not two, and no
+    copy of the params is kept (`DQNState.target_params` is left unused).
     reset_every: after every that many updates the dense layers are drawn afresh from
     the update's key (folded with RESET_STREAM) and Adam's state restarts: a full
     restart, since Adam's one step count cannot restart for some layers alone and fresh
@@ -276,12 +288,13 @@ def make_dqn(
             batch = batch.replace(
                 obs=augment(obs_key, batch.obs), next_obs=augment(next_key, batch.next_obs)
             )
-        next_q = next_value(q_network, online_argmax, state, batch.next_obs)
+        target_params = state.params if shared_target else state.target_params
+        next_q = next_value(q_network, online_argmax, state.params, target_params, batch.next_obs)
         target_q = td_target(batch, next_q, discount(state, hparams))
         (loss, q), grads = jax.value_and_grad(td_loss, has_aux=True)(
             state.params, q_network, batch, target_q
         )
-        state = apply_gradients(state, grads, hparams, weight_decay)
+        state = apply_gradients(state, grads, hparams, weight_decay, not shared_target)
         if policy_average_tau:
             average = soft_update(state.average_params, state.params, policy_average_tau)
             state = state.replace(average_params=average)

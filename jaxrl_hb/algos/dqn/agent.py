@@ -216,7 +216,8 @@ def make_dqn(
     every update (e.g. `augment.random_shift`); None: no augmentation.
     shared_target: the caller guarantees the target is refreshed on every update
     (target_update_every == 1), so Q' = Q: s' needs one forward pass, not two, and no
-    copy of the params is kept (`DQNState.target_params` is left unused).
+    copy of the params is kept (`DQNState.target_params` is left unused); after a reset
+    Q' is the reset network from the next update on.
     reset_every: after every that many updates the dense layers are drawn afresh from
     the update's key (folded with RESET_STREAM) and Adam's state restarts: a full
     restart, since Adam's one step count cannot restart for some layers alone and fresh

@@ -26,6 +26,14 @@ import sys
 import tempfile
 import time
 
+if __name__ == "__main__":
+    # XLA writes the optimized HLO of every module it compiles here, to name the traced
+    # ops. Set before jax is imported: XLA reads its flags once, when its backend starts.
+    DUMP_DIR = tempfile.mkdtemp(prefix="chunk_profile_hlo_")
+    os.environ["XLA_FLAGS"] = (
+        os.environ.get("XLA_FLAGS", "") + f" --xla_dump_to={DUMP_DIR} --xla_dump_hlo_as_text"
+    )
+
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import jax  # noqa: E402
@@ -127,16 +135,6 @@ def by_signature(totals: dict, hlo_text: str, module: str) -> dict:
     return {k: tuple(v) for k, v in out.items()}
 
 
-def dump_hlo() -> str:
-    """Have XLA write the optimized HLO of every module it compiles to a new directory,
-    which names the traced ops; returns it. Before the first jax computation: XLA reads
-    its flags when the backend starts."""
-    dump_dir = tempfile.mkdtemp(prefix="chunk_profile_hlo_")
-    flags = os.environ.get("XLA_FLAGS", "")
-    os.environ["XLA_FLAGS"] = f"{flags} --xla_dump_to={dump_dir} --xla_dump_hlo_as_text"
-    return dump_dir
-
-
 def module_text(dump_dir: str, module: str) -> str:
     """The largest optimized-HLO dump of that module name (the learn chunk: the
     collect-only chunk compiles under the same name, without updates)."""
@@ -162,7 +160,6 @@ def main():
         config = validate(from_preset(args.preset, algo="dqn", **overrides))
     except ConfigError as error:
         parser.error(str(error))
-    dump_dir = dump_hlo()
 
     runtime = recipe.build_runtime(config, [config])
     hparams = stack_lanes([config])
@@ -182,13 +179,13 @@ def main():
         trace = glob.glob(os.path.join(trace_dir, "**", "*.trace.json.gz"), recursive=True)[0]
         totals, span = op_times(trace)
     runtime.close()
-    shutil.rmtree(dump_dir, ignore_errors=True)
 
     per_module = collections.Counter()
     for (module, _), seconds in totals.items():
         per_module[module] += seconds
     module = per_module.most_common(1)[0][0]
-    rows = by_signature(totals, module_text(dump_dir, module), module)
+    rows = by_signature(totals, module_text(DUMP_DIR, module), module)
+    shutil.rmtree(DUMP_DIR, ignore_errors=True)
     op_total = sum(seconds for seconds, _ in rows.values())
     steps = args.chunks * chunk_steps
     print(

@@ -133,10 +133,12 @@ def apply_gradients(
     params = optax.apply_updates(state.params, apply_lr(updates, hparams.lr))
     count = state.updates + 1
     refresh = count % hparams.target_update_every == 0
-    target = select_tree(refresh, params, state.target_params) if keep_target else None
+    target = (
+        select_tree(refresh, params, state.target_params) if keep_target else state.target_params
+    )
     return state.replace(
         params=params,
-        target_params=state.target_params if target is None else target,
+        target_params=target,
         opt_state=opt_state,
         updates=count,
     )

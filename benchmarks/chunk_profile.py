@@ -1,6 +1,8 @@
 """Where a DQN learn chunk's time goes: the XLA ops of `python -m jaxrl_hb.run`'s runtime.
 
-Builds the runtime of a DQN preset (with overrides), runs it past `learning_starts`,
+Builds the runtime of a DQN run from `python -m jaxrl_hb.run`'s own flags (any flag not
+listed below, e.g. `--batch-size 16`; `--algo dqn` is implied), runs it past
+`learning_starts`,
 compiles the learn chunk, then traces `--chunks` learn chunks with `jax.profiler`. Each
 op event of the trace (an XLA CPU thunk, the host callback) is matched to its
 instruction in the chunk's optimized HLO, which XLA dumps for this, and the times are
@@ -10,12 +12,11 @@ e.g. `ynn f32[16,20,20,32] [conv_general_dilated]` (the first conv's output at b
 all op time (ops run concurrently on the cores, so the shares are of the ops' total,
 not of the wall time).
 
-    python benchmarks/chunk_profile.py [--preset default] [--chunks 20] [--top 30]
-        [--set batch_size=16 --set train_updates=2 --set reset_every=40000]
+    python benchmarks/chunk_profile.py [--chunks 20] [--top 30] [--name chunk_profile]
+        [run flags: --preset default --batch-size 16 --train-updates 2 --reset-every 40000]
 """
 
 import collections
-import dataclasses
 import glob
 import gzip
 import json
@@ -38,38 +39,28 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import jax  # noqa: E402
 
-from benchmarks.common import write_result  # noqa: E402
-from jaxrl_hb.algos.dqn import recipe  # noqa: E402
-from jaxrl_hb.algos.dqn.config import env_steps_per_chunk  # noqa: E402
+from benchmarks.common import warmed_dqn_runtime, write_result  # noqa: E402
 from jaxrl_hb.core.errors import ConfigError, OneLineParser  # noqa: E402
-from jaxrl_hb.launch.config import RUN_CONFIGS, from_preset, stack_lanes, validate  # noqa: E402
+from jaxrl_hb.launch.cli import parse_args  # noqa: E402
+from jaxrl_hb.launch.config import validate  # noqa: E402
 
 INSTRUCTION = re.compile(r"^\s*(?:ROOT )?%([\w.\-]+) = (\S+) ([\w\-]+)\(")
 COMPUTATION = re.compile(r"^(?:ENTRY )?%([\w.\-]+) .*\{$")
 
 
-def parse_value(text: str):
-    """'16' -> 16, '1e-4' -> 1e-4, 'true' -> True, else the text."""
-    for cast in (int, float):
-        try:
-            return cast(text)
-        except ValueError:
-            pass
-    return {"true": True, "false": False}.get(text.lower(), text)
-
-
-def overrides_of(pairs: list[str], error) -> dict:
-    """['batch_size=16', ...] -> {'batch_size': 16, ...} of DQN's config fields;
-    error(message) on a bad pair."""
-    fields = {f.name for f in dataclasses.fields(RUN_CONFIGS["dqn"])}
-    out = {}
-    for pair in pairs:
-        name, sep, value = pair.partition("=")
-        name = name.replace("-", "_")
-        if not sep or name not in fields:
-            error(f"--set {pair!r} is invalid: must be name=value with a DQN config field's name")
-        out[name] = parse_value(value)
-    return out
+def run_config(flags: list[str]):
+    """(config, overrides) of a one-lane DQN run from `python -m jaxrl_hb.run`'s flags
+    (`--algo dqn` added when absent); ConfigError on a bad flag, another --algo or a
+    sweep, since one lane's learn chunk is what is profiled."""
+    flags = flags if "--algo" in flags else ["--algo", "dqn", *flags]
+    config, resume, overrides = parse_args(flags)
+    if resume is not None:
+        raise ConfigError(f"resume={resume!r} is invalid here: the profile starts a fresh run")
+    if config.algo != "dqn":
+        raise ConfigError(f"algo={config.algo!r} is invalid: the learn chunk profiled is DQN's")
+    if config.sweep or config.seeds != 1:
+        raise ConfigError("a sweep is invalid here: one lane's learn chunk is profiled")
+    return validate(config), overrides
 
 
 def parse_hlo(text: str) -> tuple[dict, dict]:
@@ -147,28 +138,20 @@ def module_text(dump_dir: str, module: str) -> str:
 
 def main():
     parser = OneLineParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--preset", default="default")
     parser.add_argument("--chunks", type=int, default=20, help="learn chunks traced")
-    parser.add_argument("--set", action="append", default=[], help="a config override, name=value")
     parser.add_argument("--top", type=int, default=30, help="op signatures printed")
     parser.add_argument("--name", default="chunk_profile", help="results file name")
-    args = parser.parse_args()
+    args, flags = parser.parse_known_args()
     if args.chunks < 1:
         parser.error(f"--chunks {args.chunks} is invalid: must be a positive integer")
-    overrides = overrides_of(args.set, parser.error)
     try:
-        config = validate(from_preset(args.preset, algo="dqn", **overrides))
+        config, overrides = run_config(flags)
     except ConfigError as error:
         parser.error(str(error))
 
-    runtime = recipe.build_runtime(config, [config])
-    hparams = stack_lanes([config])
-    state = runtime.init(jax.random.split(jax.random.key(0), 1), hparams)
-    chunk_steps = env_steps_per_chunk(config)
+    chunk_steps = config.env_steps_per_chunk
     start = time.perf_counter()
-    while int(state.env_steps[0]) < config.learning_starts + 2 * chunk_steps:
-        state, _ = runtime.run_chunk(state, hparams)  # warm-up, then compile the learn chunk
-    jax.block_until_ready(state)
+    runtime, state, hparams = warmed_dqn_runtime(config, learn_chunks=2)
     print(f"warm-up and compiles: {time.perf_counter() - start:.0f} s", flush=True)
 
     with tempfile.TemporaryDirectory() as trace_dir:
@@ -201,7 +184,7 @@ def main():
     write_result(
         args.name,
         {
-            "preset": args.preset,
+            "preset": config.preset,
             "overrides": overrides,
             "chunks": args.chunks,
             "agent_steps": steps,

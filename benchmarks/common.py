@@ -49,3 +49,25 @@ def write_result(name: str, data: dict) -> str:
     with open(path, "w") as f:
         json.dump(data, f, indent=2)
     return path
+
+
+def warmed_dqn_runtime(config, lane_configs=None, learn_chunks: int = 1):
+    """`python -m jaxrl_hb.run`'s DQN runtime stepped until `learn_chunks` chunks past
+    `learning_starts`: the learn chunk is compiled and every later chunk learns.
+
+    Returns (runtime, state, hparams); the state has a leading [lanes] axis, one lane per
+    entry of lane_configs (default: [config]). Call runtime.close() when done.
+    """
+    import jax
+
+    from jaxrl_hb.algos.dqn import recipe
+    from jaxrl_hb.launch.config import stack_lanes
+
+    lane_configs = lane_configs or [config]
+    runtime = recipe.build_runtime(config, lane_configs)
+    hparams = stack_lanes(lane_configs)
+    state = runtime.init(jax.random.split(jax.random.key(0), len(lane_configs)), hparams)
+    until = config.learning_starts + learn_chunks * config.env_steps_per_chunk
+    while int(state.env_steps[0]) < until:
+        state, _ = runtime.run_chunk(state, hparams)
+    return runtime, jax.block_until_ready(state), hparams

@@ -23,32 +23,20 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from benchmarks.common import write_result  # noqa: E402
-from jaxrl_hb.algos.dqn import recipe  # noqa: E402
+from benchmarks.common import warmed_dqn_runtime, write_result  # noqa: E402
 from jaxrl_hb.algos.dqn.agent import make_dqn  # noqa: E402
 from jaxrl_hb.algos.dqn.networks import NatureQNetwork  # noqa: E402
 from jaxrl_hb.core.errors import OneLineParser  # noqa: E402
 from jaxrl_hb.core.trees import Transition  # noqa: E402
 from jaxrl_hb.envs.atari import BreakoutHost  # noqa: E402
-from jaxrl_hb.launch.config import (  # noqa: E402
-    from_preset,
-    stack_lanes,  # noqa: E402
-    to_hparams,
-    validate,
-)
+from jaxrl_hb.launch.config import from_preset, to_hparams, validate  # noqa: E402
 
 WARM_STEPS = 2_000  # replay filled before timing; every timed step learns
 
 
 def ours_rate(config, chunks: int, lane_configs=None) -> tuple[callable, callable]:
     """measure() -> agent steps/s per lane of `python -m jaxrl_hb.run`'s runtime; close()."""
-    lane_configs = lane_configs or [config]
-    runtime = recipe.build_runtime(config, lane_configs)
-    hparams = stack_lanes(lane_configs)
-    state = runtime.init(jax.random.split(jax.random.key(0), len(lane_configs)), hparams)
-    while int(state.env_steps[0]) < config.learning_starts + config.env_steps_per_chunk:
-        state, _ = runtime.run_chunk(state, hparams)  # warm-up, then compile the learn chunk
-    jax.block_until_ready(state)
+    runtime, state, hparams = warmed_dqn_runtime(config, lane_configs)
     holder = {"state": state}
 
     def measure() -> float:

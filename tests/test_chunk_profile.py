@@ -1,6 +1,6 @@
 # ruff: noqa: E501 (the HLO dump below keeps its lines as XLA writes them)
 """benchmarks/chunk_profile.py's parsing: trace ops named by their optimized-HLO
-instruction, and its one-line errors for bad overrides."""
+instruction, and the run flags it profiles one DQN lane of."""
 
 import gzip
 import json
@@ -8,6 +8,7 @@ import json
 import pytest
 
 from benchmarks import chunk_profile
+from jaxrl_hb.core.errors import ConfigError
 
 # A trimmed XLA CPU dump: an entry calling one fusion whose body holds the jax ops
 # (dump lines are long).
@@ -60,14 +61,19 @@ def test_trace_times_sum_per_op_over_the_traced_calls(tmp_path):
     assert rows["io_callback"] == (pytest.approx(5e-5), 1)
 
 
-def test_overrides_parse_values_and_refuse_unknown_fields():
-    got = chunk_profile.overrides_of(["batch_size=16", "lr=1e-4", "dueling=false"], None)
-    assert got == {"batch_size": 16, "lr": 1e-4, "dueling": False}
+def test_run_flags_give_the_runs_config_and_refuse_what_is_not_one_dqn_lane():
+    config, overrides = chunk_profile.run_config(
+        ["--batch-size", "16", "--lr", "1e-4", "--no-dueling"]
+    )
+    assert (config.algo, config.preset) == ("dqn", "default")
+    assert (config.batch_size, config.lr, config.dueling) == (16, 1e-4, False)
+    assert overrides == {"algo": "dqn", "batch_size": 16, "lr": 1e-4, "dueling": False}
 
-    def error(message):
-        raise SystemExit(message)
-
-    with pytest.raises(SystemExit, match="--set 'batch=16' is invalid"):
-        chunk_profile.overrides_of(["batch=16"], error)
-    with pytest.raises(SystemExit, match="--set 'batch_size' is invalid"):
-        chunk_profile.overrides_of(["batch_size"], error)
+    with pytest.raises(ConfigError, match="algo='ddpg' is invalid"):
+        chunk_profile.run_config(["--algo", "ddpg"])
+    with pytest.raises(ConfigError, match="a sweep is invalid here"):
+        chunk_profile.run_config(["--lr", "1e-4,3e-4"])
+    with pytest.raises(ConfigError, match="resume="):
+        chunk_profile.run_config(["--resume", "some/run"])
+    with pytest.raises(ConfigError, match="batch-size=0 is invalid"):
+        chunk_profile.run_config(["--batch-size", "0"])

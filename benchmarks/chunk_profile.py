@@ -39,28 +39,11 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import jax  # noqa: E402
 
-from benchmarks.common import warmed_dqn_runtime, write_result  # noqa: E402
+from benchmarks.common import dqn_lane_config, warmed_dqn_runtime, write_result  # noqa: E402
 from jaxrl_hb.core.errors import ConfigError, OneLineParser  # noqa: E402
-from jaxrl_hb.launch.cli import parse_args  # noqa: E402
-from jaxrl_hb.launch.config import validate  # noqa: E402
 
 INSTRUCTION = re.compile(r"^\s*(?:ROOT )?%([\w.\-]+) = (\S+) ([\w\-]+)\(")
 COMPUTATION = re.compile(r"^(?:ENTRY )?%([\w.\-]+) .*\{$")
-
-
-def run_config(flags: list[str]):
-    """(config, overrides) of a one-lane DQN run from `python -m jaxrl_hb.run`'s flags
-    (`--algo dqn` added when absent); ConfigError on a bad flag, another --algo or a
-    sweep, since one lane's learn chunk is what is profiled."""
-    flags = flags if "--algo" in flags else ["--algo", "dqn", *flags]
-    config, resume, overrides = parse_args(flags)
-    if resume is not None:
-        raise ConfigError(f"resume={resume!r} is invalid here: the profile starts a fresh run")
-    if config.algo != "dqn":
-        raise ConfigError(f"algo={config.algo!r} is invalid: the learn chunk profiled is DQN's")
-    if config.sweep or config.seeds != 1:
-        raise ConfigError("a sweep is invalid here: one lane's learn chunk is profiled")
-    return validate(config), overrides
 
 
 def parse_hlo(text: str) -> tuple[dict, dict]:
@@ -145,7 +128,7 @@ def main():
     if args.chunks < 1:
         parser.error(f"--chunks {args.chunks} is invalid: must be a positive integer")
     try:
-        config, overrides = run_config(flags)
+        config, overrides = dqn_lane_config(flags)
     except ConfigError as error:
         parser.error(str(error))
 

@@ -1,4 +1,5 @@
-"""Shared helpers for benchmarks: timing medians, hardware line, result files."""
+"""Shared helpers for benchmarks: timing medians, hardware line, result files, and one
+DQN lane's runtime built from the run's flags and warmed past learning_starts."""
 
 import json
 import os
@@ -71,3 +72,22 @@ def warmed_dqn_runtime(config, lane_configs=None, learn_chunks: int = 1):
     while int(state.env_steps[0]) < until:
         state, _ = runtime.run_chunk(state, hparams)
     return runtime, jax.block_until_ready(state), hparams
+
+
+def dqn_lane_config(flags: list[str]):
+    """(config, overrides) of a one-lane DQN run from `python -m jaxrl_hb.run`'s flags
+    (`--algo dqn` added when absent), for the benchmarks that time one lane's learn
+    chunk; ConfigError on a bad flag, another --algo, --resume or a sweep."""
+    from jaxrl_hb.core.errors import ConfigError
+    from jaxrl_hb.launch.cli import parse_args
+    from jaxrl_hb.launch.config import validate
+
+    flags = flags if "--algo" in flags else ["--algo", "dqn", *flags]
+    config, resume, overrides = parse_args(flags)
+    if resume is not None:
+        raise ConfigError(f"resume={resume!r} is invalid here: a fresh run is timed")
+    if config.algo != "dqn":
+        raise ConfigError(f"algo={config.algo!r} is invalid: the learn chunk timed is DQN's")
+    if config.sweep or config.seeds != 1:
+        raise ConfigError("a sweep is invalid here: one lane's learn chunk is timed")
+    return validate(config), overrides

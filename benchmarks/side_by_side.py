@@ -79,10 +79,9 @@ def time_chunks(args, flags) -> list[float]:
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     import jax
 
-    from benchmarks.chunk_profile import run_config
-    from benchmarks.common import warmed_dqn_runtime
+    from benchmarks.common import dqn_lane_config, warmed_dqn_runtime
 
-    config, _ = run_config(flags)
+    config, _ = dqn_lane_config(flags)
     runtime, state, hparams = warmed_dqn_runtime(config)
     # Wait until every worker of this side is warm, so that all time the same stretch.
     open(os.path.join(args.ready_dir, f"ready-{os.getpid()}"), "w").close()
@@ -123,10 +122,10 @@ def main() -> int:
     if args.worker:
         print(json.dumps(time_chunks(args, flags)))
         return 0
-    from benchmarks.chunk_profile import run_config
+    from benchmarks.common import dqn_lane_config
 
     try:
-        run_config(flags)  # a bad flag fails here, before any worker compiles
+        dqn_lane_config(flags)  # a bad flag fails here, before any worker compiles
     except ConfigError as error:
         parser.error(str(error))
 

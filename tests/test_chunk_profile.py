@@ -1,6 +1,6 @@
 # ruff: noqa: E501 (the HLO dump below keeps its lines as XLA writes them)
 """benchmarks/chunk_profile.py's parsing: trace ops named by their optimized-HLO
-instruction, and the run flags it profiles one DQN lane of."""
+instruction, and the run flags that give the one DQN lane it profiles."""
 
 import gzip
 import json
@@ -8,6 +8,7 @@ import json
 import pytest
 
 from benchmarks import chunk_profile
+from benchmarks.common import dqn_lane_config
 from jaxrl_hb.core.errors import ConfigError
 
 # A trimmed XLA CPU dump: an entry calling one fusion whose body holds the jax ops
@@ -62,18 +63,16 @@ def test_trace_times_sum_per_op_over_the_traced_calls(tmp_path):
 
 
 def test_run_flags_give_the_runs_config_and_refuse_what_is_not_one_dqn_lane():
-    config, overrides = chunk_profile.run_config(
-        ["--batch-size", "16", "--lr", "1e-4", "--no-dueling"]
-    )
+    config, overrides = dqn_lane_config(["--batch-size", "16", "--lr", "1e-4", "--no-dueling"])
     assert (config.algo, config.preset) == ("dqn", "default")
     assert (config.batch_size, config.lr, config.dueling) == (16, 1e-4, False)
     assert overrides == {"algo": "dqn", "batch_size": 16, "lr": 1e-4, "dueling": False}
 
     with pytest.raises(ConfigError, match="algo='ddpg' is invalid"):
-        chunk_profile.run_config(["--algo", "ddpg"])
+        dqn_lane_config(["--algo", "ddpg"])
     with pytest.raises(ConfigError, match="a sweep is invalid here"):
-        chunk_profile.run_config(["--lr", "1e-4,3e-4"])
+        dqn_lane_config(["--lr", "1e-4,3e-4"])
     with pytest.raises(ConfigError, match="resume="):
-        chunk_profile.run_config(["--resume", "some/run"])
+        dqn_lane_config(["--resume", "some/run"])
     with pytest.raises(ConfigError, match="batch-size=0 is invalid"):
-        chunk_profile.run_config(["--batch-size", "0"])
+        dqn_lane_config(["--batch-size", "0"])

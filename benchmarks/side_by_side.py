@@ -7,8 +7,9 @@ may learn more agent steps per second in all than one process on both cores. Bot
 time the real training runtime (`benchmarks.common.warmed_dqn_runtime`: ALE envs through
 the host callback, frame replay, updates) of one run's flags, after its learn chunk is
 compiled. The pinned workers start timing together (each waits for all to be warm) and
-take their repeats at the same time. Prints each side's agent steps/s and the ratio of
-the pinned processes' total to the one process's rate.
+take their repeats at the same time, once with XLA single-threaded and once with its
+default threads (two pools sharing each core). Prints each side's agent steps/s and the
+ratio of the pinned processes' total to the one process's rate.
 
     python benchmarks/side_by_side.py [--chunks 25] [--repeats 5] [--processes N]
         [run flags: --batch-size 16 --train-updates 2 --reset-every 40000]
@@ -16,6 +17,7 @@ the pinned processes' total to the one process's rate.
 
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -35,8 +37,6 @@ def worker_command(ready_dir: str, processes: int, args, flags) -> list[str]:
 def side_summary(one: list[float], pinned: list[list[float]]) -> dict:
     """Medians of agent steps/s: one process's, each pinned process's, their sum and the
     ratio of that sum to the one process's rate."""
-    import statistics
-
     each = [statistics.median(rates) for rates in pinned]
     one_rate = statistics.median(one)
     return {
@@ -47,19 +47,33 @@ def side_summary(one: list[float], pinned: list[list[float]]) -> dict:
     }
 
 
-def run_workers(command: list[str], cores: list[int] | None) -> list[list[float]]:
-    """Start one worker per core at once, each pinned there with XLA single-threaded (None:
-    one worker on every core, XLA's own threads); each prints its rates as a JSON line."""
+def summary_line(label: str, summary: dict) -> str:
+    """'label: 13.9 + 13.6 = 27.5 agent steps/s, 1.25x one process (22.0)'."""
+    each = " + ".join(f"{r:.1f}" for r in summary["pinned_each"])
+    return (
+        f"{label}: {each} = {summary['pinned_total']:.1f} agent steps/s, "
+        f"{summary['ratio']:.2f}x one process ({summary['one_process']:.1f})"
+    )
+
+
+def run_workers(
+    command: list[str], cores: list[int] | None, single_thread: bool = True
+) -> list[list[float]]:
+    """Start one worker per core at once, each pinned there, with XLA single-threaded
+    unless single_thread is False (cores None: one worker on every core, XLA's own
+    threads); each prints its rates as a JSON line."""
 
     def start(core):
         if core is None:
             return subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
-        flags = (os.environ.get("XLA_FLAGS", "") + " " + SINGLE_THREAD_XLA).strip()
+        env = dict(os.environ)
+        if single_thread:
+            env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "") + " " + SINGLE_THREAD_XLA).strip()
         return subprocess.Popen(
             command,
             stdout=subprocess.PIPE,
             text=True,
-            env={**os.environ, "XLA_FLAGS": flags},
+            env=env,
             # Pinned before the interpreter starts, so XLA sizes its pools for one core.
             preexec_fn=lambda: os.sched_setaffinity(0, {core}),
         )
@@ -132,19 +146,23 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as ready:
         print("one process on all cores ...", flush=True)
         [one] = run_workers(worker_command(ready, 1, args, flags), None)
-    with tempfile.TemporaryDirectory() as ready:
-        print(f"{processes} processes, one per core ...", flush=True)
-        pinned = run_workers(worker_command(ready, processes, args, flags), cores[:processes])
-    summary = side_summary(one, pinned)
-    print(
-        f"one process on {len(cores)} cores: {summary['one_process']:.1f} agent steps/s | "
-        f"{processes} pinned processes: "
-        + " + ".join(f"{r:.1f}" for r in summary["pinned_each"])
-        + f" = {summary['pinned_total']:.1f} agent steps/s | ratio {summary['ratio']:.2f}x"
-    )
+    sides = {}
+    for label, single_thread in (("XLA single-threaded", True), ("XLA's default threads", False)):
+        with tempfile.TemporaryDirectory() as ready:
+            print(f"{processes} processes, one per core, {label} ...", flush=True)
+            command = worker_command(ready, processes, args, flags)
+            sides[label] = run_workers(command, cores[:processes], single_thread)
+    print(f"one process on {len(cores)} cores: {statistics.median(one):.1f} agent steps/s")
+    summaries = {}
+    for label, pinned in sides.items():
+        summaries[label] = side_summary(one, pinned)
+        print(summary_line(f"{processes} pinned processes, {label}", summaries[label]))
     from benchmarks.common import write_result
 
-    write_result(args.name, {"flags": flags, "rates_one": one, "rates_pinned": pinned, **summary})
+    write_result(
+        args.name,
+        {"flags": flags, "rates_one": one, "rates_pinned": sides, "summaries": summaries},
+    )
     return 0
 
 

@@ -15,6 +15,9 @@ def test_the_summary_compares_the_pinned_total_with_the_one_process_medians():
     assert got["pinned_each"] == [14.0, 12.0]
     assert got["pinned_total"] == 26.0
     assert got["ratio"] == pytest.approx(26.0 / 22.0)
+    assert side_by_side.summary_line("2 pinned", got) == (
+        "2 pinned: 14.0 + 12.0 = 26.0 agent steps/s, 1.18x one process (22.0)"
+    )
 
 
 def test_a_worker_gets_the_timing_and_the_run_flags():

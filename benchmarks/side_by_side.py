@@ -131,7 +131,8 @@ def main() -> int:
     for name in ("chunks", "repeats"):
         if getattr(args, name) < 1:
             parser.error(f"--{name} {getattr(args, name)} is invalid: must be a positive integer")
-    if not 1 <= processes <= len(cores):
+    # A worker is pinned to one core and counts its side's workers, not its own cores.
+    if not args.worker and not 1 <= processes <= len(cores):
         parser.error(f"--processes {processes} is invalid: must be 1..{len(cores)} (the cores)")
     if args.worker:
         print(json.dumps(time_chunks(args, flags)))

@@ -11,7 +11,7 @@ take their repeats at the same time, once with XLA single-threaded and once with
 default threads (two pools sharing each core). Prints each side's agent steps/s and the
 ratio of the pinned processes' total to the one process's rate.
 
-    python benchmarks/side_by_side.py [--chunks 25] [--repeats 5] [--processes N]
+    python benchmarks/side_by_side.py [--chunks 25] [--repeats 5] [--rounds 1] [--processes N]
         [run flags: --batch-size 16 --train-updates 2 --reset-every 40000]
 """
 
@@ -25,6 +25,8 @@ import time
 
 # One thread per pinned worker: XLA's CPU client reads this when jax starts.
 SINGLE_THREAD_XLA = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+# The pinned sides: (label, whether each worker's XLA is single-threaded).
+PINNED_SIDES = (("XLA single-threaded", True), ("XLA's default threads", False))
 
 
 def worker_command(ready_dir: str, processes: int, args, flags) -> list[str]:
@@ -120,7 +122,8 @@ def main() -> int:
 
     parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--chunks", type=int, default=25, help="learn chunks per timed repeat")
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=5, help="timed repeats per worker")
+    parser.add_argument("--rounds", type=int, default=1, help="times the sides are taken in turn")
     parser.add_argument("--processes", type=int, default=None, help="pinned (default: cores)")
     parser.add_argument("--name", default="side_by_side", help="results/<name>.json")
     parser.add_argument("--worker", action="store_true", help="internal: one timing process")
@@ -128,7 +131,7 @@ def main() -> int:
     args, flags = parser.parse_known_args()
     cores = sorted(os.sched_getaffinity(0))
     processes = args.processes or len(cores)
-    for name in ("chunks", "repeats"):
+    for name in ("chunks", "repeats", "rounds"):
         if getattr(args, name) < 1:
             parser.error(f"--{name} {getattr(args, name)} is invalid: must be a positive integer")
     # A worker is pinned to one core and counts its side's workers, not its own cores.
@@ -144,15 +147,19 @@ def main() -> int:
     except ConfigError as error:
         parser.error(str(error))
 
-    with tempfile.TemporaryDirectory() as ready:
-        print("one process on all cores ...", flush=True)
-        [one] = run_workers(worker_command(ready, 1, args, flags), None)
-    sides = {}
-    for label, single_thread in (("XLA single-threaded", True), ("XLA's default threads", False)):
+    one, sides = [], {label: [[] for _ in range(processes)] for label, _ in PINNED_SIDES}
+    # Rounds take the sides in turn, so a drift of the machine's speed reaches all of them.
+    for round_ in range(args.rounds):
         with tempfile.TemporaryDirectory() as ready:
-            print(f"{processes} processes, one per core, {label} ...", flush=True)
-            command = worker_command(ready, processes, args, flags)
-            sides[label] = run_workers(command, cores[:processes], single_thread)
+            print(f"round {round_}: one process on all cores ...", flush=True)
+            one += run_workers(worker_command(ready, 1, args, flags), None)[0]
+        for label, single_thread in PINNED_SIDES:
+            with tempfile.TemporaryDirectory() as ready:
+                print(f"round {round_}: {processes} pinned, {label} ...", flush=True)
+                command = worker_command(ready, processes, args, flags)
+                rates = run_workers(command, cores[:processes], single_thread)
+                for pooled, new in zip(sides[label], rates, strict=True):
+                    pooled += new
     print(f"one process on {len(cores)} cores: {statistics.median(one):.1f} agent steps/s")
     summaries = {}
     for label, pinned in sides.items():

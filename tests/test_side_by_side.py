@@ -46,6 +46,7 @@ def test_a_worker_gets_the_timing_and_the_run_flags():
     [
         (["--processes", "99"], "--processes 99 is invalid: must be 1.."),
         (["--chunks", "0"], "--chunks 0 is invalid: must be a positive integer"),
+        (["--rounds", "0"], "--rounds 0 is invalid: must be a positive integer"),
         (["--batch-size", "0"], "batch-size=0 is invalid: must be a positive integer"),
         (["--algo", "ddpg"], "algo='ddpg' is invalid"),
     ],

@@ -5,11 +5,11 @@ listed below, e.g. `--batch-size 16`; `--algo dqn` is implied), runs it past
 `learning_starts`, compiles the learn chunk, then traces `--chunks` learn chunks with
 `jax.profiler`. Each op event of the trace (an XLA CPU thunk, the host callback) is
 matched to its instruction in the chunk's optimized HLO, which XLA dumps for this, and
-the times are summed by what the op is: its kind, output shape and the jax operations fused into it,
-e.g. `ynn f32[16,20,20,32] [conv_general_dilated]` (the first conv's output at batch
-16). Prints the traced agent steps/s and, per op, ms per agent step and its share of
-all op time (ops run concurrently on the cores, so the shares are of the ops' total,
-not of the wall time).
+the times are summed by what the op is: its kind, output shape and the jax operations
+fused into it, e.g. `ynn f32[16,20,20,32] [conv_general_dilated]` (the first conv's
+output at batch 16). Prints the traced agent steps/s and, per op, ms per agent step and
+its share of all op time (ops run concurrently on the cores, so the shares are of the
+ops' total, not of the wall time).
 
     python benchmarks/chunk_profile.py [--chunks 20] [--top 30] [--name chunk_profile]
         [run flags: --preset default --batch-size 16 --train-updates 2 --reset-every 40000]

@@ -4,7 +4,7 @@ XLA's CPU runtime keeps the two cores of a DQN learn chunk busy only part of the
 (its ops summed to 1.46x the chunk's wall time at batch 16, `chunk_profile.py`), so
 seeds run as separate processes, each pinned to its own core with XLA single-threaded,
 may learn more agent steps per second in all than one process on both cores. Both sides
-time the real training runtime (`benchmarks.common.warmed_dqn_runtime`: ALE envs through
+time the real training runtime (`benchmarks.dqn_throughput.ours_rate`: ALE envs through
 the host callback, frame replay, updates) of one run's flags, after its learn chunk is
 compiled. The pinned workers start timing together (each waits for all to be warm) and
 take their repeats at the same time, once with XLA single-threaded and once with its
@@ -93,26 +93,21 @@ def run_workers(
 def time_chunks(args, flags) -> list[float]:
     """One worker: agent steps/s of `args.repeats` timed blocks of `args.chunks` chunks."""
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    import jax
-
-    from benchmarks.common import dqn_lane_config, warmed_dqn_runtime
+    from benchmarks.common import dqn_lane_config
+    from benchmarks.dqn_throughput import ours_rate
 
     config, _ = dqn_lane_config(flags)
-    runtime, state, hparams = warmed_dqn_runtime(config)
+    measure, close = ours_rate(config, args.chunks)
     # Wait until every worker of this side is warm, so that all time the same stretch.
     open(os.path.join(args.ready_dir, f"ready-{os.getpid()}"), "w").close()
     while len(os.listdir(args.ready_dir)) < args.processes:
         time.sleep(0.2)
+    cores = ",".join(map(str, sorted(os.sched_getaffinity(0))))
     rates = []
     for _ in range(args.repeats):
-        start = time.perf_counter()
-        for _ in range(args.chunks):
-            state, metrics = runtime.run_chunk(state, hparams)
-        jax.block_until_ready(metrics)
-        rates.append(args.chunks * config.env_steps_per_chunk / (time.perf_counter() - start))
-        cores = ",".join(map(str, sorted(os.sched_getaffinity(0))))
+        rates.append(measure())
         print(f"cores {cores}: {rates[-1]:.1f} agent steps/s", file=sys.stderr, flush=True)
-    runtime.close()
+    close()
     return rates
 
 

@@ -10,6 +10,8 @@ medians reported, per lane update and for all lanes.
         [--presets default,data-efficient]   # each preset's update (1 lane), side by side
         [--compute-dtypes float32,bfloat16]  # with --presets: each preset in each dtype
         [--batch-sizes 32,16]                # the default preset's update per batch size
+        [--head-widths 256,128 --batch-size 16 --reset-every 40000]
+                                             # the default preset's update per head width
 """
 
 import os
@@ -99,7 +101,18 @@ def main():
         help="compare the default preset's update at these batch sizes (comma separated) "
         "at each --lanes count, unrolled",
     )
+    parser.add_argument(
+        "--head-widths",
+        default="",
+        help="compare the default preset's update (1 lane) at these --head-width values "
+        "(comma separated), at --batch-size and --reset-every",
+    )
+    parser.add_argument("--batch-size", type=int, default=BATCH, help="with --head-widths")
     args = parser.parse_args()
+    if args.head_widths:
+        widths = [int(n) for n in args.head_widths.split(",")]
+        overrides = {"batch_size": args.batch_size, "reset_every": args.reset_every}
+        return compare_head_widths(widths, overrides, args.repeats, args.calls)
     if args.batch_sizes:
         counts = [int(n) for n in args.lanes.split(",")]
         sizes = [int(n) for n in args.batch_sizes.split(",")]
@@ -192,6 +205,24 @@ def compare_batch_sizes(counts: list, sizes: list, repeats: int, per_repeat: int
     write_result(
         "cnn_update_batch_sizes",
         {"median_ms": {f"{c} lanes, batch {b}": ms for (c, b), ms in medians.items()}},
+    )
+
+
+def compare_head_widths(widths: list, overrides: dict, repeats: int, per_repeat: int):
+    """One lane's update of the default preset (with `overrides`) at each head width,
+    interleaved: ms per update and the speed-up over the first width."""
+    cases = {w: build(1, True, head_width=w, **overrides) for w in widths}
+    seconds, medians = median_ms(cases, repeats, per_repeat)
+    print(f"\n{'head width':>10s} {'ms/update':>10s} {'vs ' + str(widths[0]):>8s}")
+    for width, ms in medians.items():
+        print(f"{width:10d} {ms:10.1f} {medians[widths[0]] / ms:7.2f}x")
+    write_result(
+        "cnn_update_head_widths",
+        {
+            "overrides": overrides,
+            "median_ms": {f"head_width={w}": ms for w, ms in medians.items()},
+            "seconds": {f"head_width={w}": t for w, t in seconds.items()},
+        },
     )
 
 

@@ -377,6 +377,40 @@ def test_dueling_head_advantage_is_mean_zero_and_q_averages_to_the_value():
     assert net.apply(net.init(jax.random.key(0), stacks[:1]), stacks).shape == (2, 4)
 
 
+@pytest.mark.parametrize("dueling", [True, False])
+def test_head_width_sets_the_head_layers_and_zero_keeps_the_default(dueling):
+    """head_width=0 is the head's own width (256 per dueling stream, 512 plain): the same
+    parameters and Q-values as leaving it out; another width changes only the head."""
+    from jaxrl_hb.algos.dqn.networks import PLAIN_HEAD_WIDTH, DuelingHead
+
+    stacks = jax.random.randint(jax.random.key(3), (2, 4, 84, 84), 0, 256).astype(jnp.uint8)
+    own = DuelingHead.hidden if dueling else PLAIN_HEAD_WIDTH
+    default = NatureQNetwork(num_actions=4, dueling=dueling)
+    params = default.init(jax.random.key(0), stacks[:1])
+    same = NatureQNetwork(num_actions=4, dueling=dueling, head_width=0)
+    explicit = NatureQNetwork(num_actions=4, dueling=dueling, head_width=own)
+    for net in (same, explicit):
+        other = net.init(jax.random.key(0), stacks[:1])
+        for x, y in zip(jax.tree.leaves(params), jax.tree.leaves(other), strict=True):
+            np.testing.assert_array_equal(x, y)
+    np.testing.assert_array_equal(default.apply(params, stacks), same.apply(params, stacks))
+    narrow = NatureQNetwork(num_actions=4, dueling=dueling, head_width=64)
+    narrow_params = narrow.init(jax.random.key(0), stacks[:1])["params"]
+    shapes = jax.tree.map(lambda x: x.shape, narrow_params)
+    if dueling:
+        head = shapes["DuelingHead_0"]
+        assert head["value"]["kernel"] == head["advantage"]["kernel"] == (3136, 64)
+        assert (head["value_out"]["kernel"], head["advantage_out"]["kernel"]) == ((64, 1), (64, 4))
+    else:
+        assert (shapes["Dense_0"]["kernel"], shapes["Dense_1"]["kernel"]) == ((3136, 64), (64, 4))
+    # The encoder is untouched: same shapes, same draws.
+    for name in ("Conv_0", "Conv_1", "Conv_2"):
+        np.testing.assert_array_equal(
+            narrow_params[name]["kernel"], params["params"][name]["kernel"]
+        )
+    assert narrow.apply({"params": narrow_params}, stacks).shape == (2, 4)
+
+
 def test_annealing_moves_horizon_and_discount_geometrically():
     """BBF's schedule, 10 -> 3 and 0.97 -> 0.997 over 10k updates: the ends, the middle
     (geometric means, the discount's through 1 - gamma), and flat after the span."""

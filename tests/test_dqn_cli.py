@@ -127,6 +127,7 @@ DQN_BAD_INPUTS = [
         "learning-starts=100 is invalid: must be >= 120 (one chunk of 8 env steps plus 28",
     ),
     (["--algo", "ddpg", "--dueling"], "--dueling is a dqn setting: --algo ddpg does not use it"),
+    (["--algo", "dqn", "--head-width", "-8"], "head-width=-8 is invalid: must be 0 (the head"),
 ]
 
 

@@ -75,6 +75,12 @@ class DQNSettings:
         check=in_range(0, 1),
     )
     dueling: bool = setting(False, "dueling Q head: value and advantage streams")
+    head_width: int = setting(
+        0,
+        "units of the Q head's hidden layer: each dueling stream's, or the plain head's "
+        "(0: 256 per dueling stream, 512 plain)",
+        check=at_least(0, "0 (the head's own width) or a positive number of units"),
+    )
     augment: bool = setting(
         False, "random shifts (+-4 px, edge padded) of s and s' in every update (DrQ)"
     )

@@ -9,6 +9,9 @@ import jax.numpy as jnp
 
 from jaxrl_hb.core.networks import MLP, lecun_normal_1d
 
+# The plain head's hidden units (Mnih et al. 2015).
+PLAIN_HEAD_WIDTH = 512
+
 
 class NatureQNetwork(nn.Module):
     """The paper's (and Mnih et al. 2015's) DQN: 3 conv + 2 dense layers.
@@ -21,6 +24,10 @@ class NatureQNetwork(nn.Module):
     num_actions: int
     conv_kernel_init: Callable = lecun_normal_1d  # flax's lecun_normal, compiled faster
     dueling: bool = False  # Wang et al. 2016's value and advantage streams (DuelingHead)
+    # Units of the head's hidden layer, per dueling stream or of the plain head; 0: the
+    # head's own (DuelingHead.hidden, PLAIN_HEAD_WIDTH). The 3136 x width layers hold
+    # most of the weights, so their Adam passes cost more than their share of FLOPs.
+    head_width: int = 0
     dtype: Any = jnp.float32
 
     @nn.compact
@@ -34,8 +41,9 @@ class NatureQNetwork(nn.Module):
         x = nn.relu(conv(64, (3, 3), strides=(1, 1))(x))
         x = x.reshape(x.shape[:-3] + (-1,))
         if self.dueling:
-            return DuelingHead(self.num_actions, dtype=self.dtype)(x).astype(jnp.float32)
-        x = nn.relu(nn.Dense(512, dtype=self.dtype)(x))
+            width = self.head_width or DuelingHead.hidden
+            return DuelingHead(self.num_actions, width, self.dtype)(x).astype(jnp.float32)
+        x = nn.relu(nn.Dense(self.head_width or PLAIN_HEAD_WIDTH, dtype=self.dtype)(x))
         return nn.Dense(self.num_actions, dtype=self.dtype)(x).astype(jnp.float32)
 
 

@@ -97,7 +97,10 @@ def build_agent(config):
     # eager op compiled before the check could refuse the run.
     obs_example = np.zeros(entry.obs_shape, entry.obs_dtype)
     q_network = NatureQNetwork(
-        entry.num_actions, dueling=config.dueling, dtype=jnp.dtype(config.compute_dtype)
+        entry.num_actions,
+        dueling=config.dueling,
+        head_width=config.head_width,
+        dtype=jnp.dtype(config.compute_dtype),
     )
     return make_dqn(
         q_network,

@@ -411,6 +411,18 @@ def test_head_width_sets_the_head_layers_and_zero_keeps_the_default(dueling):
     assert narrow.apply({"params": narrow_params}, stacks).shape == (2, 4)
 
 
+def test_run_config_head_width_reaches_the_built_network():
+    """--head-width 64 in a run config builds the agent whose dueling streams have 64
+    units, which checkpoints, evaluation and exported policies all rebuild from."""
+    from jaxrl_hb.algos import ALGOS
+    from jaxrl_hb.launch.config import from_preset, validate
+
+    config = validate(from_preset("default", algo="dqn", head_width=64))
+    params = ALGOS["dqn"].build_agent(config).init(jax.random.key(0), None).params
+    head = params["params"]["DuelingHead_0"]
+    assert head["value"]["kernel"].shape == head["advantage"]["kernel"].shape == (3136, 64)
+
+
 def test_annealing_moves_horizon_and_discount_geometrically():
     """BBF's schedule, 10 -> 3 and 0.97 -> 0.997 over 10k updates: the ends, the middle
     (geometric means, the discount's through 1 - gamma), and flat after the span."""

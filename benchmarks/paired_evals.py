@@ -27,7 +27,17 @@ from jaxrl_hb.core.errors import OneLineParser  # noqa: E402
 from jaxrl_hb.store.metrics import read_metrics  # noqa: E402
 
 # What training alone decides: equal in both runs when they trained the same lanes.
-TRAINING_FIELDS = ("episodes", "episode_return", "episode_length", "updates", "critic_loss")
+# critic_loss is DDPG's; loss (the TD loss) and q_mean are DQN's. A field an algorithm
+# does not record reads None in both runs.
+TRAINING_FIELDS = (
+    "episodes",
+    "episode_return",
+    "episode_length",
+    "updates",
+    "critic_loss",
+    "loss",
+    "q_mean",
+)
 
 
 def by_lane(records: list[dict]) -> dict[int, dict[int, dict]]:

@@ -85,6 +85,20 @@ def test_runs_that_trained_differently_are_not_paired(tmp_path, capsys):
     assert "trained different agents: lane 0, env step 100, critic_loss" in capsys.readouterr().out
 
 
+def test_dqn_runs_whose_td_loss_differs_are_not_paired(tmp_path, capsys):
+    """DQN's records carry `loss` and `q_mean` in place of DDPG's critic_loss."""
+    runs = {}
+    for name, late_loss in (("a", 0.5), ("b", 0.25)):
+        runs[name] = write_run(tmp_path / name, EVALS_B)
+        metrics = tmp_path / name / "metrics.jsonl"
+        records = [json.loads(line) for line in metrics.read_text().splitlines()]
+        for record in records:
+            record["loss"] = 0.5 if record["env_step"] < 300 else late_loss
+        metrics.write_text("".join(json.dumps(record) + "\n" for record in records))
+    assert paired_evals.main([runs["a"], runs["b"]]) == 1
+    assert "trained different agents: lane 0, env step 300, loss" in capsys.readouterr().out
+
+
 @pytest.mark.parametrize(
     "flags, message",
     [

@@ -79,6 +79,12 @@ def dips(evals: dict[int, float], after: int, fraction: float) -> list[int]:
     ]
 
 
+def score(value: float) -> str:
+    """A return as printed: whole numbers from 100 up (MuJoCo's), one decimal below
+    (Atari's game scores, where 3.3 and 5.9 differ)."""
+    return f"{value:.0f}" if abs(value) >= 100 else f"{value:.1f}"
+
+
 def main(argv=None) -> int:
     parser = OneLineParser(description=__doc__.split("\n")[0])
     parser.add_argument("run_a", help="run directory (the reference)")
@@ -137,8 +143,8 @@ def main(argv=None) -> int:
         mean_a = sum(p[0] for p in pairs) / len(pairs)
         mean_b = sum(p[1] for p in pairs) / len(pairs)
         rows.append({"env_step": step, "a": [p[0] for p in pairs], "b": [p[1] for p in pairs]})
-        cells = " | ".join(f"{x:.0f}, {y:.0f}" for x, y in pairs)
-        print(f"| {step:,} | {cells} | {mean_a:.0f} | {mean_b:.0f} |")
+        cells = " | ".join(f"{score(x)}, {score(y)}" for x, y in pairs)
+        print(f"| {step:,} | {cells} | {score(mean_a)} | {score(mean_b)} |")
     # Both runs read at the same steps only: a run that went on longer is cut to the other.
     paired = {row["env_step"] for row in rows}
     summary = {}
@@ -153,7 +159,7 @@ def main(argv=None) -> int:
             "mean_after": sum(late) / len(late) if late else None,
         }
         count = sum(len(s) for s in low.values())
-        mean = f"{summary[label]['mean_after']:.0f}" if late else "none"
+        mean = score(summary[label]["mean_after"]) if late else "none"
         print(
             f"{label}: {count} evaluation{'' if count == 1 else 's'} after {args.after:,} below "
             f"{args.fraction:.0%} of its lane's best ({low}); mean of the evaluations after "

@@ -37,6 +37,17 @@ def test_dips_are_below_the_fraction_of_the_lanes_best_after_the_step():
     assert paired_evals.dips(evals, after=0, fraction=0.7) == [100, 300, 400]
 
 
+def test_scores_print_whole_from_100_and_with_one_decimal_below():
+    assert [paired_evals.score(v) for v in (3142.7, 100.0, 99.96, 5.94, -20.7, -150.2)] == [
+        "3143",
+        "100",
+        "100.0",
+        "5.9",
+        "-20.7",
+        "-150",
+    ]
+
+
 def test_paired_runs_print_side_by_side_and_count_dips(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(common, "RESULTS_DIR", str(tmp_path / "results"))
     a = write_run(tmp_path / "a", EVALS_A)

@@ -10,12 +10,43 @@ import time
 RESULTS_DIR = os.path.join(os.path.dirname(__file__), "results")
 
 
+# The vector extensions that set XLA:CPU's speed, as /proc/cpuinfo flags and as named in
+# the hardware line, narrowest first. Two CPUs of one model name can differ here (an AMD
+# EPYC with AVX2 only runs the DQN update about 2x slower than one with AVX-512).
+VECTOR_EXTENSIONS = (
+    ("avx2", "AVX2"),
+    ("avx512f", "AVX-512"),
+    ("avx512_bf16", "AVX512-BF16"),
+    ("amx_bf16", "AMX-BF16"),
+)
+
+
+def describe_cpu(cpuinfo: str) -> str | None:
+    """'<model name> (family F; <extensions>)' from the text of /proc/cpuinfo, naming the
+    `VECTOR_EXTENSIONS` the first processor has; None when it names no model."""
+    fields = {}
+    for line in cpuinfo.splitlines():
+        key, sep, value = line.partition(":")
+        if not sep:
+            if fields:  # a blank line ends the first processor's block
+                break
+            continue
+        fields.setdefault(key.strip(), value.strip())
+    if "model name" not in fields:
+        return None
+    flags = set(fields.get("flags", "").split())
+    extensions = [name for flag, name in VECTOR_EXTENSIONS if flag in flags]
+    details = [f"family {fields['cpu family']}"] if "cpu family" in fields else []
+    details.append(", ".join(extensions) or "no AVX2")
+    return f"{fields['model name']} ({'; '.join(details)})"
+
+
 def hardware() -> str:
+    """'<cpu>, N cores, jax X on <platform>': what a result was measured on."""
     cpu = platform.processor() or platform.machine()
     try:
         with open("/proc/cpuinfo") as f:
-            names = [line.split(":", 1)[1].strip() for line in f if line.startswith("model name")]
-        cpu = names[0] if names else cpu
+            cpu = describe_cpu(f.read()) or cpu
     except OSError:
         pass
     import jax
@@ -43,6 +74,8 @@ def write_result(name: str, data: dict) -> str:
         "command": "python " + " ".join(sys.argv),
         "hardware": hardware(),
         "backend": jax.default_backend(),
+        # XLA's flags change what is timed (threads, oneDNN), so a result keeps them.
+        **({"xla_flags": os.environ["XLA_FLAGS"]} if os.environ.get("XLA_FLAGS") else {}),
         **data,
     }
     os.makedirs(RESULTS_DIR, exist_ok=True)

@@ -1,0 +1,50 @@
+"""benchmarks/common.py: the hardware line every result carries, and what a result file
+records of how it was measured."""
+
+import json
+
+from benchmarks import common
+
+AVX2_EPYC = """processor\t: 0
+vendor_id\t: AuthenticAMD
+cpu family\t: 23
+model name\t: AMD EPYC
+flags\t\t: fpu sse sse2 avx fma avx2 bmi2
+
+processor\t: 1
+cpu family\t: 23
+model name\t: AMD EPYC
+flags\t\t: fpu sse sse2 avx fma avx2 bmi2
+"""
+
+AVX512_EPYC = AVX2_EPYC.replace("23", "26").replace("avx2", "avx2 avx512f avx512_bf16 avx_vnni")
+
+
+def test_the_cpu_line_tells_two_cpus_of_one_model_name_apart():
+    assert common.describe_cpu(AVX2_EPYC) == "AMD EPYC (family 23; AVX2)"
+    assert common.describe_cpu(AVX512_EPYC) == "AMD EPYC (family 26; AVX2, AVX-512, AVX512-BF16)"
+
+
+def test_the_cpu_line_reads_the_first_processor_only():
+    # The second block's flags would add AMX-BF16 if they were read.
+    text = AVX2_EPYC + "\nprocessor\t: 2\nmodel name\t: Other\nflags\t: amx_bf16 avx2\n"
+    assert common.describe_cpu(text) == "AMD EPYC (family 23; AVX2)"
+
+
+def test_the_cpu_line_says_when_no_extension_is_there_and_none_without_a_model():
+    bare = "processor\t: 0\nmodel name\t: Some CPU\nflags\t: fpu sse\n"
+    assert common.describe_cpu(bare) == "Some CPU (no AVX2)"
+    assert common.describe_cpu("processor\t: 0\nflags\t: avx2\n") is None
+
+
+def test_a_result_keeps_the_xla_flags_it_was_measured_under(tmp_path, monkeypatch):
+    monkeypatch.setattr(common, "RESULTS_DIR", str(tmp_path))
+    monkeypatch.setenv("XLA_FLAGS", "--xla_cpu_use_onednn=true")
+    with open(common.write_result("flagged", {"ms": 1.0})) as f:
+        flagged = json.load(f)
+    monkeypatch.delenv("XLA_FLAGS")
+    with open(common.write_result("plain", {"ms": 1.0})) as f:
+        plain = json.load(f)
+    assert flagged["xla_flags"] == "--xla_cpu_use_onednn=true"
+    assert flagged["ms"] == 1.0 and flagged["hardware"] == plain["hardware"]
+    assert "xla_flags" not in plain

@@ -16,7 +16,7 @@ def test_a_preset_as_it_is_changes_nothing(algo, preset):
 
 def test_the_changed_settings_are_named_with_their_values_and_identity_is_not():
     config = from_preset(
-        "default", algo="dqn", batch_size=8, train_updates=2, reset_every=40_000, seed=5
+        "data-efficient", algo="dqn", batch_size=8, train_updates=2, reset_every=40_000, seed=5
     )
     config = dataclasses.replace(config, total_steps=1234, seeds=3, out="/tmp/x", force=True)
     assert off_preset(config) == {"batch_size": 8, "train_updates": 2, "reset_every": 40_000}

@@ -118,7 +118,7 @@ DQN_BAD_INPUTS = [
     (["--algo", "dqn", "--tau", "0.1,0.2"], "--tau is a ddpg setting: --algo dqn does not use it"),
     (
         ["--algo", "dqn", "--memory-size", "10000000"],
-        "memory-size=10000000: the run needs 65.8 GiB",
+        "memory-size=10000000: the run needs 65.9 GiB",
     ),
     (["--algo", "dqn", "--preset", "atari"], "preset='atari'"),
     (["--algo", "dqn", "--n-step", "0"], "n-step=0 is invalid: must be a positive integer"),

@@ -38,7 +38,12 @@ def test_the_dqn_default_states_its_breakout_score_and_nothing_for_another_env()
     config = from_preset("default", algo="dqn", out="/tmp/x")
     assert config.total_steps == 100_000  # the README's DQN command: the measured budget
     line = evaluation.expected_return_line(config, 100_000)
-    assert line.startswith("expected: a healthy run of --preset default scores about 16 (")
+    assert line.startswith("expected: a healthy run of --preset default scores about 21 (")
+    # The former default keeps its own measured line.
+    former = from_preset("data-efficient", algo="dqn", out="/tmp/x")
+    assert evaluation.expected_return_line(former, 100_000).startswith(
+        "expected: a healthy run of --preset data-efficient scores about 16 ("
+    )
     # Measured on Breakout only: another env of the same preset gets no expectation.
     other = dataclasses.replace(config, env="pixel-probe")
     assert evaluation.expected_return_line(other, 100_000) is None

@@ -162,8 +162,7 @@ _SHARED = dict(
 # 2021): 10-step returns, double + dueling, random shifts, one update per agent step
 # with the target refreshed on every update, epsilon 1 -> 0.01 over 5k steps, learning
 # from 1,600 steps, near-greedy (0.001) evaluation. Chunks of 2 periods (8 updates):
-# unrolled on CPU, 8 periods of 4 updates would take minutes to compile. What learns
-# Breakout the most per CPU-second of the presets measured (BENCHMARKS.md): the default.
+# unrolled on CPU, 8 periods of 4 updates would take minutes to compile.
 DATA_EFFICIENT = dict(
     _SHARED,
     total_steps=100_000,
@@ -182,9 +181,24 @@ DATA_EFFICIENT = dict(
     periods_per_chunk=2,
     checkpoint_every=5_000,  # env steps: 625 chunks of 8
 )
+# DATA_EFFICIENT at twice its replay ratio (two updates per agent step, each on a batch
+# of 16: the same samples per step), the dense layers redrawn every 40k updates (SR-SPR,
+# BBF), and greedy play through a Polyak average of the Q-network. On 4 seeds at 100k
+# agent steps it scores 20.7 against DATA_EFFICIENT's 16.0 at a similar CPU cost per
+# agent step; of the 4-seed Breakout scores, 20.4 of it is the average's and 14.4 the
+# network's own (BENCHMARKS.md, "DQN on Breakout").
+REPLAY_RATIO_2 = dict(
+    DATA_EFFICIENT,
+    batch_size=16,
+    train_updates=2,
+    reset_every=40_000,
+    policy_average_tau=0.0005,
+)
 PRESETS = {
-    "default": DATA_EFFICIENT,
-    # The same settings under the name its recorded runs and experiments use.
+    # What learns Breakout the most per CPU-second of the presets measured.
+    "default": REPLAY_RATIO_2,
+    # DrQ(epsilon)-style at one update per agent step: the default until REPLAY_RATIO_2,
+    # and what the experiments' `data-efficient` budget and most recorded runs ran.
     "data-efficient": DATA_EFFICIENT,
     # Nature-DQN-style for ~1M agent steps (the former default; the experiments' `cpu`
     # budget runs it): Adam 1e-4, double DQN, a 250k-step epsilon decay to 0.01,
@@ -206,11 +220,14 @@ PRESETS = {
     ),
 }
 
-# Measured (BENCHMARKS.md, "DQN on Breakout": two runs of 2 seeds each): printed at the
-# end of a run of exactly this preset and budget (launch/results.expected_return_line).
+# Measured (BENCHMARKS.md, "DQN on Breakout": two runs of 2 seeds each per preset):
+# printed at the end of a run of exactly this preset and budget
+# (launch/results.expected_return_line).
 EXPECTED_RETURNS = {
-    ("default", 100_000): "about 16 (4 seeds of these settings measured: 12.5, 16.7, 17.8 "
-    "and 17.1 over 10 full games each; the published DrQ(epsilon) scores 16.1-19.8)",
+    ("default", 100_000): "about 21 (4 seeds of these settings measured: 20.8, 26.8, 19.4 "
+    "and 15.9 over 10 full games each; the published DrQ(epsilon) scores 16.1-19.8)",
+    ("data-efficient", 100_000): "about 16 (4 seeds of these settings measured: 12.5, "
+    "16.7, 17.8 and 17.1 over 10 full games each)",
 }
 
 # The name the registry reads (algos.base.algorithm_from).

@@ -23,6 +23,7 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from benchmarks.common import write_result  # noqa: E402
+from jaxrl_hb.analysis.numbers import decimals_for, format_return  # noqa: E402
 from jaxrl_hb.core.errors import OneLineParser  # noqa: E402
 from jaxrl_hb.store.metrics import read_metrics  # noqa: E402
 
@@ -79,12 +80,6 @@ def dips(evals: dict[int, float], after: int, fraction: float) -> list[int]:
     ]
 
 
-def score(value: float) -> str:
-    """A return as printed: whole numbers from 100 up (MuJoCo's), one decimal below
-    (Atari's game scores, where 3.3 and 5.9 differ)."""
-    return f"{value:.0f}" if abs(value) >= 100 else f"{value:.1f}"
-
-
 def main(argv=None) -> int:
     parser = OneLineParser(description=__doc__.split("\n")[0])
     parser.add_argument("run_a", help="run directory (the reference)")
@@ -135,16 +130,22 @@ def main(argv=None) -> int:
         print(f"a: {args.run_a}, the trained actor\nb: {args.run_a}, its average")
     else:
         print(f"a: {args.run_a}\nb: {args.run_b}")
-    header = " | ".join(f"lane {lane} a, b" for lane in shared)
-    print(f"| env steps | {header} | mean a | mean b |")
     rows = []
     for step in sorted(set.intersection(*steps.values())):
         pairs = [(evals["a"][lane][step], evals["b"][lane][step]) for lane in shared]
-        mean_a = sum(p[0] for p in pairs) / len(pairs)
-        mean_b = sum(p[1] for p in pairs) / len(pairs)
         rows.append({"env_step": step, "a": [p[0] for p in pairs], "b": [p[1] for p in pairs]})
-        cells = " | ".join(f"{score(x)}, {score(y)}" for x, y in pairs)
-        print(f"| {step:,} | {cells} | {score(mean_a)} | {score(mean_b)} |")
+    # One rule for the whole table (and the summary lines under it): every return it prints.
+    decimals = decimals_for(v for row in rows for v in (*row["a"], *row["b"]))
+
+    def score(value: float) -> str:
+        return format_return(value, decimals)
+
+    header = " | ".join(f"lane {lane} a, b" for lane in shared)
+    print(f"| env steps | {header} | mean a | mean b |")
+    for row in rows:
+        mean_a, mean_b = (sum(row[k]) / len(row[k]) for k in ("a", "b"))
+        cells = " | ".join(f"{score(x)}, {score(y)}" for x, y in zip(row["a"], row["b"]))
+        print(f"| {row['env_step']:,} | {cells} | {score(mean_a)} | {score(mean_b)} |")
     # Both runs read at the same steps only: a run that went on longer is cut to the other.
     paired = {row["env_step"] for row in rows}
     summary = {}

@@ -15,7 +15,7 @@ import matplotlib.image
 import numpy as np
 import pytest
 
-from experiments.runner.eval_table import decimals_for, eval_table
+from experiments.runner.eval_table import eval_table
 from experiments.runner.eval_table import main as eval_table_main
 from jaxrl_hb.analysis.aggregate import (
     aggregate_run,
@@ -27,6 +27,7 @@ from jaxrl_hb.analysis.aggregate import (
     main,
     read_run,
 )
+from jaxrl_hb.analysis.numbers import decimals_for, format_return
 from jaxrl_hb.launch.config import RunConfig, lane_values, lanes, load_run_config, to_json_dict
 from jaxrl_hb.store import metrics, rundir
 from jaxrl_hb.store.metrics import lanes_of
@@ -425,6 +426,14 @@ def test_eval_table_means_over_seeds_per_step(sweep_dir):
     # each lane's last periodic eval (t = 1000). A value from 100 up makes the whole
     # table whole numbers (Hopper returns); below, one decimal (Breakout scores).
     assert (decimals_for([1.5, 99.0, float("nan")]), decimals_for([3.0, -100.0])) == (1, 0)
+    assert decimals_for([None, 250.0]) == 0 and decimals_for([]) == 1
+    assert [format_return(v, 1) for v in (99.96, -20.74, None, float("nan"))] == [
+        "100.0",
+        "-20.7",
+        "-",
+        "-",
+    ]
+    assert [format_return(v, 0) for v in (3142.7, -150.2, 12.5)] == ["3143", "-150", "12"]
     table = eval_table(str(sweep_dir)).splitlines()
     assert table[0] == "| agent steps | 500 | 1k | final (last periodic) |"
     assert table[1] == "|---|---|---|---|"

@@ -37,15 +37,20 @@ def test_dips_are_below_the_fraction_of_the_lanes_best_after_the_step():
     assert paired_evals.dips(evals, after=0, fraction=0.7) == [100, 300, 400]
 
 
-def test_scores_print_whole_from_100_and_with_one_decimal_below():
-    assert [paired_evals.score(v) for v in (3142.7, 100.0, 99.96, 5.94, -20.7, -150.2)] == [
-        "3143",
-        "100",
-        "100.0",
-        "5.9",
-        "-20.7",
-        "-150",
-    ]
+def test_a_table_prints_whole_numbers_once_any_return_reaches_100(tmp_path, monkeypatch, capsys):
+    """One rule per table: Hopper's early returns below 100 print whole like its later
+    ones; a table of game scores all below 100 prints one decimal."""
+    monkeypatch.setattr(common, "RESULTS_DIR", str(tmp_path / "results"))
+    hopper = write_run(tmp_path / "hopper", {100: [96.04, 12.5], 200: [3142.7, 99.96]})
+    assert paired_evals.main([hopper, hopper, "--after", "0", "--name", "t"]) == 0
+    out = capsys.readouterr().out
+    assert "| 100 | 96, 96 | 12, 12 | 54 | 54 |" in out
+    assert "| 200 | 3143, 3143 | 100, 100 | 1621 | 1621 |" in out
+    breakout = write_run(tmp_path / "breakout", {100: [5.94, -20.7], 200: [19.35, 99.96]})
+    assert paired_evals.main([breakout, breakout, "--after", "0", "--name", "t"]) == 0
+    out = capsys.readouterr().out
+    assert "| 100 | 5.9, 5.9 | -20.7, -20.7 | -7.4 | -7.4 |" in out
+    assert "| 200 | 19.4, 19.4 | 100.0, 100.0 | 59.7 | 59.7 |" in out
 
 
 def test_paired_runs_print_side_by_side_and_count_dips(tmp_path, monkeypatch, capsys):

@@ -15,6 +15,8 @@ import sys
 import numpy as np
 
 from jaxrl_hb.analysis.aggregate import EXIT_BAD_INPUT, Group, group_finals, read_eval, read_run
+from jaxrl_hb.analysis.numbers import decimals_for
+from jaxrl_hb.analysis.numbers import format_return as number
 from jaxrl_hb.core.errors import OneLineParser
 from jaxrl_hb.launch.config import ConfigError
 
@@ -38,17 +40,6 @@ def lane_evals(rows: list[dict]) -> dict[int, float]:
 def step_label(step: int) -> str:
     """15000 -> "15k", 1002000 -> "1002k", 150 -> "150"."""
     return f"{step // 1000}k" if step % 1000 == 0 else str(step)
-
-
-def number(value: float, decimals: int) -> str:
-    """A return with `decimals` decimals; "-" for a missing value."""
-    return "-" if np.isnan(value) else f"{value:.{decimals}f}"
-
-
-def decimals_for(values: list[float]) -> int:
-    """As the READMEs write returns: whole numbers when any reaches 100 (Hopper), one
-    decimal otherwise (Breakout scores)."""
-    return 0 if any(abs(v) >= 100 for v in values if not np.isnan(v)) else 1
 
 
 def cell(values: list[float], decimals: int, with_seeds: bool) -> str:

@@ -1,14 +1,17 @@
-"""Lane throughput: the default Hopper preset's steady-state env steps/s at several lane
-counts, each a real `python -m jaxrl_hb.run --seeds N` in a fresh process.
+"""Lane throughput: a Hopper preset's steady-state env steps/s at several lane counts,
+each a real `python -m jaxrl_hb.run --seeds N` in a fresh process.
 
-Every lane trains the default preset (12 envs, 2x128 CrossQ-style learner) for
-`--chunks` chunks, learning from the second; the rate is taken between the end of the
-second chunk and the end of the last, so neither compilation nor the warm-up chunk is in
-it. Printed per lane count: env steps/s per lane, in all, and the total against 1 lane.
-Results go to benchmarks/results/lane_throughput_<backend>.json.
+Every lane trains the preset (by default `default`: 12 envs, 2x128 CrossQ-style learner)
+for `--chunks` chunks, learning from the second; the rate is taken between the end of
+the second chunk and the end of the last, so neither compilation nor the warm-up chunk
+is in it. Printed per preset and lane count: env steps/s per lane, in all, the total
+against the preset's first lane count, and with several `--presets` each preset's rate
+against the first preset's at the same lane count (measured one after the other).
+Results go to benchmarks/results/<--name, default lane_throughput_<backend>>.json.
 
     python benchmarks/lane_throughput.py --lanes 1 8 64          # on a GPU
     python benchmarks/lane_throughput.py --lanes 1 3 --chunks 4  # on 2 CPU cores
+    python benchmarks/lane_throughput.py --lanes 3 --chunks 4 --presets default crossq
 """
 
 import json
@@ -23,8 +26,6 @@ from jaxrl_hb.core.errors import OneLineParser  # noqa: E402
 
 from common import write_result  # noqa: E402
 
-CHUNK_ENV_STEPS = 3000  # the default preset's chunk: 250 vector steps of 12 envs
-
 
 def steady_rate(records: list[dict]) -> float:
     """Env steps/s of one lane between its second and its last chunk's records."""
@@ -33,14 +34,19 @@ def steady_rate(records: list[dict]) -> float:
     return (last["env_step"] - first["env_step"]) / (last["wall_time"] - first["wall_time"])
 
 
-def measure(lanes: int, chunks: int) -> dict:
-    """One fresh run of `lanes` seeds: its wall time and steady env steps/s per lane."""
+def measure(lanes: int, chunks: int, preset: str = "default") -> dict:
+    """One fresh run of `lanes` seeds of `preset`: its wall time and steady env steps/s
+    per lane."""
+    from jaxrl_hb.launch.config import from_preset
+
+    chunk = from_preset(preset, algo="ddpg").env_steps_per_chunk  # 3,000 for 12 envs
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "run")
         cmd = [
             sys.executable, "-m", "jaxrl_hb.run", "--algo", "ddpg", "--env", "hopper",
-            "--seeds", str(lanes), "--total-steps", str(chunks * CHUNK_ENV_STEPS),
-            "--learning-starts", str(CHUNK_ENV_STEPS), "--eval-episodes", "1",
+            "--preset", preset, "--seeds", str(lanes),
+            "--total-steps", str(chunks * chunk),
+            "--learning-starts", str(chunk), "--eval-episodes", "1",
             "--out", out,
         ]  # fmt: skip
         start = time.perf_counter()
@@ -51,32 +57,56 @@ def measure(lanes: int, chunks: int) -> dict:
         with open(os.path.join(out, "metrics.jsonl")) as f:
             records = [json.loads(line) for line in f]
     per_lane = steady_rate(records)
-    return {"lanes": lanes, "wall_s": round(wall, 1), "env_steps_per_s_per_lane": per_lane}
+    return {
+        "preset": preset,
+        "lanes": lanes,
+        "wall_s": round(wall, 1),
+        "env_steps_per_s_per_lane": per_lane,
+    }
 
 
 def main() -> None:
     parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--lanes", type=int, nargs="+", default=[1, 8, 64])
     parser.add_argument("--chunks", type=int, default=5, help="chunks per run (>= 3)")
+    parser.add_argument("--presets", nargs="+", default=["default"], help="DDPG presets")
+    parser.add_argument("--name", help="results/<name>.json (lane_throughput_<backend>)")
     args = parser.parse_args()
     if args.chunks < 3:
         parser.error(f"--chunks={args.chunks}: needs >= 3 (one warm-up, one compile, one timed)")
+    from jaxrl_hb.algos import ALGOS
+
+    offered = ALGOS["ddpg"].presets
+    for preset in args.presets:
+        if preset not in offered:
+            parser.error(f"--presets {preset!r}: not a DDPG preset (one of {sorted(offered)})")
     rows = []
-    for lanes in args.lanes:
-        row = measure(lanes, args.chunks)
-        row["env_steps_per_s"] = row["env_steps_per_s_per_lane"] * lanes
-        rows.append(row)
-        base = rows[0]["env_steps_per_s"]
-        print(
-            f"{lanes:>3} lanes: {row['env_steps_per_s_per_lane']:8.1f} env steps/s per lane, "
-            f"{row['env_steps_per_s']:9.1f} in all ({row['env_steps_per_s'] / base:.2f}x "
-            f"{rows[0]['lanes']} lane{'s' if rows[0]['lanes'] > 1 else ''}); "
-            f"process wall {row['wall_s']:.0f} s",
-            flush=True,
-        )
+    for preset in args.presets:
+        for lanes in args.lanes:
+            row = measure(lanes, args.chunks, preset)
+            row["env_steps_per_s"] = row["env_steps_per_s_per_lane"] * lanes
+            rows.append(row)
+            print(f"{preset}, {describe(row, rows)}", flush=True)
     import jax
 
-    write_result(f"lane_throughput_{jax.default_backend()}", {"rows": rows})
+    write_result(args.name or f"lane_throughput_{jax.default_backend()}", {"rows": rows})
+
+
+def describe(row: dict, rows: list[dict]) -> str:
+    """One measured row as printed: its rates, against the same preset's first lane count
+    and, for a later preset, against the first preset at the same lane count."""
+    own = [r for r in rows if r["preset"] == row["preset"]][0]
+    scaling = row["env_steps_per_s"] / own["env_steps_per_s"]
+    text = (
+        f"{row['lanes']:>3} lanes: {row['env_steps_per_s_per_lane']:8.1f} env steps/s per "
+        f"lane, {row['env_steps_per_s']:9.1f} in all ({scaling:.2f}x "
+        f"{own['lanes']} lane{'s' if own['lanes'] > 1 else ''})"
+    )
+    first = [r for r in rows if r["preset"] == rows[0]["preset"] and r["lanes"] == row["lanes"]]
+    if row["preset"] != rows[0]["preset"] and first:
+        ratio = row["env_steps_per_s"] / first[0]["env_steps_per_s"]
+        text += f", {ratio:.2f}x {rows[0]['preset']}"
+    return text + f"; process wall {row['wall_s']:.0f} s"
 
 
 if __name__ == "__main__":

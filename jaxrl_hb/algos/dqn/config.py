@@ -183,10 +183,10 @@ DATA_EFFICIENT = dict(
 )
 # DATA_EFFICIENT at twice its replay ratio (two updates per agent step, each on a batch
 # of 16: the same samples per step), the dense layers redrawn every 40k updates (SR-SPR,
-# BBF), and greedy play through a Polyak average of the Q-network. On 4 seeds at 100k
-# agent steps it scores 20.7 against DATA_EFFICIENT's 16.0 at a similar CPU cost per
-# agent step; of the 4-seed Breakout scores, 20.4 of it is the average's and 14.4 the
-# network's own (BENCHMARKS.md, "DQN on Breakout").
+# BBF), and greedy play through a Polyak average of the Q-network. On Breakout's 4
+# seeds at 100k agent steps it scores 20.7 against DATA_EFFICIENT's 16.0, at a similar
+# CPU cost per agent step; read through the network itself the same agents score 14.4,
+# so most of the gain is the average's (BENCHMARKS.md, "DQN on Breakout").
 REPLAY_RATIO_2 = dict(
     DATA_EFFICIENT,
     batch_size=16,
@@ -197,8 +197,8 @@ REPLAY_RATIO_2 = dict(
 PRESETS = {
     # What learns Breakout the most per CPU-second of the presets measured.
     "default": REPLAY_RATIO_2,
-    # DrQ(epsilon)-style at one update per agent step: the default until REPLAY_RATIO_2,
-    # and what the experiments' `data-efficient` budget and most recorded runs ran.
+    # DrQ(epsilon)-style at one update per agent step: what the experiments' `long`
+    # budget and most recorded Breakout runs ran.
     "data-efficient": DATA_EFFICIENT,
     # Nature-DQN-style for ~1M agent steps (the former default; the experiments' `cpu`
     # budget runs it): Adam 1e-4, double DQN, a 250k-step epsilon decay to 0.01,

@@ -23,7 +23,7 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from benchmarks.common import write_result  # noqa: E402
-from jaxrl_hb.analysis.numbers import decimals_for, format_return  # noqa: E402
+from jaxrl_hb.analysis.table_numbers import decimals_for, format_return  # noqa: E402
 from jaxrl_hb.core.errors import OneLineParser  # noqa: E402
 from jaxrl_hb.store.metrics import read_metrics  # noqa: E402
 

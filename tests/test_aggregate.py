@@ -27,7 +27,7 @@ from jaxrl_hb.analysis.aggregate import (
     main,
     read_run,
 )
-from jaxrl_hb.analysis.numbers import decimals_for, format_return
+from jaxrl_hb.analysis.table_numbers import decimals_for, format_return
 from jaxrl_hb.launch.config import RunConfig, lane_values, lanes, load_run_config, to_json_dict
 from jaxrl_hb.store import metrics, rundir
 from jaxrl_hb.store.metrics import lanes_of

@@ -170,7 +170,7 @@ BAD_INPUTS = [
     (["--algo", "dqn", "--weight-decay", "-0.1"], "weight-decay=-0.1 is invalid"),
     (["--algo", "dqn", "--reset-every", "9", "--encoder-keep", "1.5"], "encoder-keep=1.5 is"),
     (
-        ["--algo", "dqn", "--encoder-keep", "0.5"],
+        ["--algo", "dqn", "--reset-every", "0", "--encoder-keep", "0.5"],
         "encoder-keep=0.5 is invalid: must be 1 unless reset-every is set",
     ),
     (["--algo", "dqn", "--anneal-updates", "-1"], "anneal-updates=-1 is invalid"),

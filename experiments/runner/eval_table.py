@@ -15,8 +15,8 @@ import sys
 import numpy as np
 
 from jaxrl_hb.analysis.aggregate import EXIT_BAD_INPUT, Group, group_finals, read_eval, read_run
-from jaxrl_hb.analysis.numbers import decimals_for
-from jaxrl_hb.analysis.numbers import format_return as number
+from jaxrl_hb.analysis.table_numbers import decimals_for
+from jaxrl_hb.analysis.table_numbers import format_return as number
 from jaxrl_hb.core.errors import OneLineParser
 from jaxrl_hb.launch.config import ConfigError
 

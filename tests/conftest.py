@@ -105,6 +105,18 @@ def sweep_and_single(tmp_path_factory):
 
 
 @pytest.fixture
+def refuse_training(monkeypatch):
+    """For the bad-input tests: an input the checks let through fails at once, instead of
+    training the preset it named (a default run takes 20-35 min)."""
+    from jaxrl_hb.launch import train
+
+    def accepted(plan):
+        raise AssertionError(f"the input was accepted: it would train {plan.config.preset}")
+
+    monkeypatch.setattr(train, "train_run", accepted)
+
+
+@pytest.fixture
 def small_fs(tmp_path):
     """mount(size) -> a fresh tmpfs of `size` under tmp_path (skipped where mounting is
     not allowed: it needs root, which CI has)."""

@@ -234,7 +234,7 @@ BAD_INPUTS = [
 
 
 @pytest.mark.parametrize("argv, message", BAD_INPUTS)
-def test_bad_input_is_one_line_naming_the_field(argv, message, tmp_path, capsys):
+def test_bad_input_is_one_line_naming_the_field(argv, message, tmp_path, capsys, refuse_training):
     out = tmp_path / "never-created"
     try:
         code = main([*argv, "--out", str(out)])

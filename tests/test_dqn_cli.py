@@ -132,7 +132,7 @@ DQN_BAD_INPUTS = [
 
 
 @pytest.mark.parametrize("argv, message", DQN_BAD_INPUTS)
-def test_dqn_bad_input_is_one_line(argv, message, tmp_path, capsys):
+def test_dqn_bad_input_is_one_line(argv, message, tmp_path, capsys, refuse_training):
     out = tmp_path / "never-created"
     code = main([*argv, "--out", str(out)])
     err = capsys.readouterr().err.strip()

@@ -12,6 +12,12 @@ Results go to benchmarks/results/<--name, default lane_throughput_<backend>>.jso
     python benchmarks/lane_throughput.py --lanes 1 8 64          # on a GPU
     python benchmarks/lane_throughput.py --lanes 1 3 --chunks 4  # on 2 CPU cores
     python benchmarks/lane_throughput.py --lanes 3 --chunks 4 --presets default crossq
+    python benchmarks/lane_throughput.py --lanes 3 --chunks 4 \\
+        --presets default default:update_ratio=2
+
+A `--presets` entry is a preset, optionally with settings after a colon
+(`PRESET:field=value;field=value`, the DDPG config's field names), passed to the run as
+its flags (`--field value`).
 """
 
 import json
@@ -34,17 +40,49 @@ def steady_rate(records: list[dict]) -> float:
     return (last["env_step"] - first["env_step"]) / (last["wall_time"] - first["wall_time"])
 
 
+def parse_spec(spec: str) -> tuple[str, list[str]]:
+    """ "PRESET[:field=value;...]" -> (preset, the run's flags for the settings).
+
+    >>> parse_spec("default:update_ratio=2;batch_size=128")
+    ('default', ['--update-ratio', '2', '--batch-size', '128'])
+    """
+    preset, _, settings = spec.partition(":")
+    flags = []
+    for item in filter(None, settings.split(";")):
+        field, sep, value = item.partition("=")
+        if not sep or not field or not value:
+            raise ValueError(f"--presets {spec!r}: {item!r} is not field=value")
+        flags += ["--" + field.replace("_", "-"), value]
+    return preset, flags
+
+
+def check_spec(spec: str, offered, fields) -> str | None:
+    """The one-line complaint about a `--presets` entry, or None if it names a DDPG
+    preset and settings of the DDPG config."""
+    try:
+        preset, flags = parse_spec(spec)
+    except ValueError as e:
+        return str(e)
+    if preset not in offered:
+        return f"--presets {spec!r}: {preset!r} is not a DDPG preset (one of {sorted(offered)})"
+    unknown = [f for f in flags[::2] if f[2:].replace("-", "_") not in fields]
+    if unknown:
+        return f"--presets {spec!r}: {unknown[0][2:].replace('-', '_')!r} is not a DDPG setting"
+    return None
+
+
 def measure(lanes: int, chunks: int, preset: str = "default") -> dict:
-    """One fresh run of `lanes` seeds of `preset`: its wall time and steady env steps/s
-    per lane."""
+    """One fresh run of `lanes` seeds of `preset` (a `--presets` entry): its wall time
+    and steady env steps/s per lane."""
     from jaxrl_hb.launch.config import from_preset
 
-    chunk = from_preset(preset, algo="ddpg").env_steps_per_chunk  # 3,000 for 12 envs
+    name, flags = parse_spec(preset)
+    chunk = from_preset(name, algo="ddpg").env_steps_per_chunk  # 3,000 for 12 envs
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "run")
         cmd = [
             sys.executable, "-m", "jaxrl_hb.run", "--algo", "ddpg", "--env", "hopper",
-            "--preset", preset, "--seeds", str(lanes),
+            "--preset", name, *flags, "--seeds", str(lanes),
             "--total-steps", str(chunks * chunk),
             "--learning-starts", str(chunk), "--eval-episodes", "1",
             "--out", out,
@@ -69,17 +107,24 @@ def main() -> None:
     parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--lanes", type=int, nargs="+", default=[1, 8, 64])
     parser.add_argument("--chunks", type=int, default=5, help="chunks per run (>= 3)")
-    parser.add_argument("--presets", nargs="+", default=["default"], help="DDPG presets")
+    parser.add_argument(
+        "--presets", nargs="+", default=["default"], help="DDPG presets, PRESET[:field=value;...]"
+    )
     parser.add_argument("--name", help="results/<name>.json (lane_throughput_<backend>)")
     args = parser.parse_args()
     if args.chunks < 3:
         parser.error(f"--chunks={args.chunks}: needs >= 3 (one warm-up, one compile, one timed)")
+    import dataclasses
+
     from jaxrl_hb.algos import ALGOS
+    from jaxrl_hb.launch.config import from_preset
 
     offered = ALGOS["ddpg"].presets
+    fields = {f.name for f in dataclasses.fields(from_preset("default", algo="ddpg"))}
     for preset in args.presets:
-        if preset not in offered:
-            parser.error(f"--presets {preset!r}: not a DDPG preset (one of {sorted(offered)})")
+        complaint = check_spec(preset, offered, fields)
+        if complaint:
+            parser.error(complaint)
     rows = []
     for preset in args.presets:
         for lanes in args.lanes:

@@ -36,3 +36,27 @@ def test_a_later_preset_is_compared_with_the_first_at_the_same_lane_count():
         "  3 lanes:    120.0 env steps/s per lane,     360.0 in all (1.80x 1 lane), "
         "0.40x default; process wall 100 s"
     )
+
+
+def test_a_preset_entry_carries_its_settings_as_run_flags():
+    assert lane_throughput.parse_spec("default") == ("default", [])
+    assert lane_throughput.parse_spec("default:update_ratio=2;actor_hidden=64,64") == (
+        "default",
+        ["--update-ratio", "2", "--actor-hidden", "64,64"],
+    )
+    with pytest.raises(ValueError, match="'update_ratio' is not field=value"):
+        lane_throughput.parse_spec("default:update_ratio")
+
+
+@pytest.mark.parametrize(
+    "spec, complaint",
+    [
+        ("default:update_ratio=2", None),
+        ("nope", "--presets 'nope': 'nope' is not a DDPG preset (one of ['crossq', 'default'])"),
+        ("default:lr=1", "--presets 'default:lr=1': 'lr' is not a DDPG setting"),
+        ("default:=2", "--presets 'default:=2': '=2' is not field=value"),
+    ],
+)
+def test_a_bad_preset_entry_is_named_before_anything_runs(spec, complaint):
+    fields = {"update_ratio", "batch_size"}
+    assert lane_throughput.check_spec(spec, ["default", "crossq"], fields) == complaint

@@ -40,6 +40,10 @@ TINY_FLAGS = [
     # default preset's averaged actor has its own tests in test_cli and test_ddpg).
     "--actor-average-tau",
     "0",
+    # One update per env step, half the default's: these runs test the loop, not the
+    # replay ratio (tests/test_config.py checks the default's).
+    "--update-ratio",
+    "1",
 ]
 # On the probe env (what the CLI, resume, fault and sweep tests train) and on real MJX
 # Hopper with its fastest physics (the few end-to-end runs of the real env).

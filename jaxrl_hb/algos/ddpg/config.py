@@ -126,13 +126,16 @@ _CROSSQ = dict(
 _CROSSQ_128 = dict(_CROSSQ, actor_hidden=(128, 128), critic_hidden=(128, 128))
 PRESETS = {
     # What learns Hopper the most per CPU-second of those measured (BENCHMARKS.md,
-    # "Hopper presets"): CrossQ-style with 2x128 actor and critic, 2.8x cheaper per
-    # update than 2x256 and, on 3 seeds, past TD3's published 300k mean; greedy play
-    # through a Polyak average of the actor at TD3's rate, which trains the same agents
-    # and, on the same Hopper and HalfCheetah agents, evened out most dips and scored
-    # more after 150k (BENCHMARKS.md, "averaged actor").
-    "default": dict(_CROSSQ_128, actor_average_tau=0.005),
-    # The same learner played through the trained actor itself: the default until the
+    # "Hopper presets"): CrossQ-style with 2x128 actor and critic at two updates per env
+    # step, played greedily through a Polyak average of the actor at TD3's rate. On 3
+    # seeds to 300k it passed the one-update learner's curve from 60k on, at the cost per
+    # env step of the 2x256 learner at one update (BENCHMARKS.md, "two updates per env
+    # step"); the average trains the same agents and evens out the dips of the actor.
+    "default": dict(_CROSSQ_128, actor_average_tau=0.005, update_ratio=2.0),
+    # The default until two updates per env step: the same learner at one, half the CPU
+    # per env step; its recorded run is `default-avg-300k`.
+    "crossq128-avg": dict(_CROSSQ_128, actor_average_tau=0.005),
+    # The same learner played through the trained actor itself: the default before the
     # averaged actor, and what its recorded runs `crossq128` and `default-300k` ran.
     "crossq128": dict(_CROSSQ_128),
     # TD3 (Fujimoto et al. 2018) with a LayerNorm critic: the settings' own defaults.
@@ -160,13 +163,16 @@ PRESETS = {
     ),
 }
 
-# Measured (BENCHMARKS.md, "averaged actor": the 150k evaluations of `default-avg-300k`):
-# printed at the end of a run of exactly this preset and budget
-# (results.expected_return_line). The README's first command.
+# Measured: the 150k evaluations of 3 seeds of each preset (BENCHMARKS.md: the default's
+# are `default-utd2-300k`'s, crossq128-avg's `default-avg-300k`'s), printed at the end of
+# a run of exactly this preset and budget (results.expected_return_line). The default's
+# is the README's first command.
 EXPECTED_RETURNS = {
-    ("default", 150_000): "about 3,200 (3 seeds measured there, through the averaged "
-    "actor: 3,206, 3,294, 3,219; a single 10-episode evaluation can dip to ~1,500 and "
-    "recover)",
+    ("default", 150_000): "about 3,300 (3 seeds measured there, through the averaged "
+    "actor: 3,336, 3,266, 3,327)",
+    ("crossq128-avg", 150_000): "about 3,200 (3 seeds measured there, through the "
+    "averaged actor: 3,206, 3,294, 3,219; a single 10-episode evaluation can dip to "
+    "~1,500 and recover)",
 }
 
 # The name the registry reads (algos.base.algorithm_from).

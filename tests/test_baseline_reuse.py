@@ -84,15 +84,20 @@ def test_a_preset_s_name_does_not_count_only_its_settings_do():
     `default`s, now `crossq128` and `crossq128-avg`) equals a run of the renamed preset;
     the current `default`, at two updates per env step, does not."""
     former, _, _ = cli.parse_args(
-        ["--algo", "ddpg", "--preset", "default", "--actor-average-tau", "0", "--update-ratio", "1"]
+        ["--algo", "ddpg", "--preset", "default", "--actor-average-tau", "0"]
+        + ["--update-ratio", "1", "--total-steps", "150000"]
     )
     renamed, _, _ = cli.parse_args(["--algo", "ddpg", "--preset", "crossq128"])
     averaged, _, _ = cli.parse_args(["--algo", "ddpg", "--preset", "crossq128-avg"])
     current, _, _ = cli.parse_args(["--algo", "ddpg", "--preset", "default"])
     assert (former.preset, renamed.preset) == ("default", "crossq128")
     assert config_differences(former, renamed) == []
-    assert config_differences(current, averaged) == ["update_ratio"]
-    assert sorted(config_differences(current, renamed)) == ["actor_average_tau", "update_ratio"]
+    assert sorted(config_differences(current, averaged)) == ["total_steps", "update_ratio"]
+    assert sorted(config_differences(current, renamed)) == [
+        "actor_average_tau",
+        "total_steps",
+        "update_ratio",
+    ]
     assert (current.updates_per_step, averaged.updates_per_step) == (24, 12)  # 12 envs
 
 

@@ -49,11 +49,16 @@ def test_the_dqn_default_states_its_breakout_score_and_nothing_for_another_env()
     assert evaluation.expected_return_line(other, 100_000) is None
 
 
-def test_the_ddpg_default_and_the_one_it_replaced_state_their_own_150k_scores():
-    for preset, score in (("default", "3,300"), ("crossq128-avg", "3,200")):
+def test_the_ddpg_default_and_the_one_it_replaced_state_their_own_measured_scores():
+    # The README's first command runs the default's budget, where its line was measured.
+    for preset, steps, score in (
+        ("default", 105_000, "3,100"),
+        ("crossq128-avg", 150_000, "3,200"),
+    ):
         config = from_preset(preset, algo="ddpg", out="/tmp/x")
-        assert config.total_steps == 150_000  # the README's first command: the measured budget
-        line = evaluation.expected_return_line(config, 150_000)
+        assert config.total_steps == steps
+        line = evaluation.expected_return_line(config, steps)
         assert line.startswith(
             f"expected: a healthy run of --preset {preset} scores about {score} ("
         )
+        assert evaluation.expected_return_line(config, steps + 15_000) is None

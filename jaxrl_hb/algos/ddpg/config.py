@@ -131,7 +131,9 @@ PRESETS = {
     # seeds to 300k it passed the one-update learner's curve from 60k on, at the cost per
     # env step of the 2x256 learner at one update (BENCHMARKS.md, "two updates per env
     # step"); the average trains the same agents and evens out the dips of the actor.
-    "default": dict(_CROSSQ_128, actor_average_tau=0.005, update_ratio=2.0),
+    # Its budget, 105k env steps (35 chunks), keeps the README's first command at about
+    # 20 minutes on 2 cores; by then its 3 seeds averaged 3116 (BENCHMARKS.md).
+    "default": dict(_CROSSQ_128, actor_average_tau=0.005, update_ratio=2.0, total_steps=105_000),
     # The default until two updates per env step: the same learner at one, half the CPU
     # per env step; its recorded run is `default-avg-300k`.
     "crossq128-avg": dict(_CROSSQ_128, actor_average_tau=0.005),
@@ -163,13 +165,15 @@ PRESETS = {
     ),
 }
 
-# Measured: the 150k evaluations of 3 seeds of each preset (BENCHMARKS.md: the default's
-# are `default-utd2-300k`'s, crossq128-avg's `default-avg-300k`'s), printed at the end of
+# Measured: the evaluations of 3 seeds of each preset at its budget (BENCHMARKS.md: the
+# default's at 105k are `default-utd2-300k`'s, crossq128-avg's at 150k
+# `default-avg-300k`'s), printed at the end of
 # a run of exactly this preset and budget (results.expected_return_line). The default's
 # is the README's first command.
 EXPECTED_RETURNS = {
-    ("default", 150_000): "about 3,300 (3 seeds measured there, through the averaged "
-    "actor: 3,336, 3,266, 3,327)",
+    ("default", 105_000): "about 3,100 (3 seeds measured there, through the averaged "
+    "actor: 2,947, 3,137, 3,264; a single 10-episode evaluation can dip to ~2,000 "
+    "before 90k and recover)",
     ("crossq128-avg", 150_000): "about 3,200 (3 seeds measured there, through the "
     "averaged actor: 3,206, 3,294, 3,219; a single 10-episode evaluation can dip to "
     "~1,500 and recover)",

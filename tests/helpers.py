@@ -41,7 +41,7 @@ TINY_FLAGS = [
     "--actor-average-tau",
     "0",
     # One update per env step, half the default's: these runs test the loop, not the
-    # replay ratio (tests/test_config.py checks the default's).
+    # replay ratio (test_baseline_reuse checks the default's, test_ddpg its learning).
     "--update-ratio",
     "1",
 ]

@@ -357,3 +357,17 @@ def test_crossq_with_an_averaged_actor_finds_the_best_action():
     action = agent.greedy(state.agent, obs)  # the averaged actor's
     np.testing.assert_allclose(float(jnp.mean(action)), 0.5, atol=0.05)
     np.testing.assert_allclose(float(metrics.agent["q_mean"]), 10.0, rtol=0.1)
+
+
+def test_crossq_at_two_updates_per_env_step_finds_the_best_action_and_q_its_value():
+    # The default preset's replay ratio: 8 updates per vector step of 4 envs, in blocks
+    # of policy_delay 2, played through an averaged actor.
+    env, agent, trainer = probe_trainer(
+        penalty=2.0, updates_per_step=8, policy_delay=2, batch_renorm=True, actor_average_tau=0.05
+    )
+    state, metrics = _train(trainer, probe_hparams(), chunks=40)  # the env steps of the others
+    assert int(metrics.updates) == 25 * 8  # every period of the last chunk made 8
+    obs = jax.random.normal(jax.random.key(1), (256, env.obs_dim))
+    action = agent.greedy(state.agent, obs)
+    np.testing.assert_allclose(float(jnp.mean(action)), 0.5, atol=0.05)
+    np.testing.assert_allclose(float(metrics.agent["q_mean"]), 10.0, rtol=0.1)

@@ -27,6 +27,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from benchmarks.common import write_result  # noqa: E402
 from benchmarks.learning import eval_curves, final_evaluation  # noqa: E402
+from benchmarks.paired_evals import dips as lane_dips  # noqa: E402
 from jaxrl_hb.core.errors import EXIT_BAD_INPUT, OneLineParser  # noqa: E402
 from jaxrl_hb.store.metrics import lanes_of, read_metrics, stored_path  # noqa: E402
 
@@ -60,17 +61,26 @@ def mean_near(curves: Curves, step: int) -> tuple[int, float] | None:
 
 
 def dips(curves: Curves, after: int, fraction: float) -> list[dict]:
-    """Every evaluation after `after` below `fraction` of its lane's best evaluation:
-    [{"lane", "env_step", "value", "best"}]."""
+    """Every evaluation after `after` below `fraction` of its lane's best evaluation
+    (paired_evals.py's dip rule, per lane): [{"lane", "env_step", "value", "best"}]."""
     found = []
     for lane, points in sorted(curves.items()):
-        best = max(value for _, value in points)
+        evals = dict(points)
+        best = max(evals.values())
         found += [
-            {"lane": lane, "env_step": step, "value": value, "best": best}
-            for step, value in points
-            if step > after and value < fraction * best
+            {"lane": lane, "env_step": step, "value": evals[step], "best": best}
+            for step in lane_dips(evals, after, fraction)
         ]
     return found
+
+
+def describe_dips(below: list[dict]) -> str:
+    """ "N below: lane L V at Sk (best B), ..." of `dips`' rows ("none" when empty)."""
+    listed = ", ".join(
+        f"lane {d['lane']} {d['value']:.0f} at {d['env_step'] // 1000}k (best {d['best']:.0f})"
+        for d in below
+    )
+    return f"{len(below)} below: {listed or 'none'}"
 
 
 def late_mean(curves: Curves, last_step: int, window: int) -> float:
@@ -105,17 +115,7 @@ def goal_rows(records: list[dict], final: dict | None) -> list[dict]:
         {
             "goal": f"no evaluation after {DIP_AFTER // 1000}k below "
             f"{DIP_FRACTION:.0%} of its seed's best",
-            "measured": None
-            if last <= DIP_AFTER
-            else f"{len(below)} below: "
-            + (
-                ", ".join(
-                    f"lane {d['lane']} {d['value']:.0f} at {d['env_step'] // 1000}k "
-                    f"(best {d['best']:.0f})"
-                    for d in below
-                )
-                or "none"
-            ),
+            "measured": None if last <= DIP_AFTER else describe_dips(below),
             "met": None if last <= DIP_AFTER else not below,
         }
     )

@@ -65,9 +65,9 @@ def check_spec(spec: str, offered, fields) -> str | None:
         return str(e)
     if preset not in offered:
         return f"--presets {spec!r}: {preset!r} is not a DDPG preset (one of {sorted(offered)})"
-    unknown = [f for f in flags[::2] if f[2:].replace("-", "_") not in fields]
+    unknown = [name for name in (f[2:].replace("-", "_") for f in flags[::2]) if name not in fields]
     if unknown:
-        return f"--presets {spec!r}: {unknown[0][2:].replace('-', '_')!r} is not a DDPG setting"
+        return f"--presets {spec!r}: {unknown[0]!r} is not a DDPG setting"
     return None
 
 

@@ -82,7 +82,8 @@ def test_config_differences_names_each_differing_field_outside_the_ignored_ones(
 def test_a_preset_s_name_does_not_count_only_its_settings_do():
     """A run recorded under the preset name its settings had then (DDPG's former
     `default`s, now `crossq128` and `crossq128-avg`) equals a run of the renamed preset;
-    the current `default`, at two updates per env step, does not."""
+    the current `default`, at two updates per env step through a slower average, does
+    not."""
     former, _, _ = cli.parse_args(
         ["--algo", "ddpg", "--preset", "default", "--actor-average-tau", "0"]
         + ["--update-ratio", "1", "--total-steps", "150000"]
@@ -92,7 +93,12 @@ def test_a_preset_s_name_does_not_count_only_its_settings_do():
     current, _, _ = cli.parse_args(["--algo", "ddpg", "--preset", "default"])
     assert (former.preset, renamed.preset) == ("default", "crossq128")
     assert config_differences(former, renamed) == []
-    assert sorted(config_differences(current, averaged)) == ["total_steps", "update_ratio"]
+    assert sorted(config_differences(current, averaged)) == [
+        "actor_average_tau",
+        "total_steps",
+        "update_ratio",
+    ]
+    assert (current.actor_average_tau, averaged.actor_average_tau) == (0.001, 0.005)
     assert sorted(config_differences(current, renamed)) == [
         "actor_average_tau",
         "total_steps",

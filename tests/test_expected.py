@@ -52,7 +52,7 @@ def test_the_dqn_default_states_its_breakout_score_and_nothing_for_another_env()
 def test_the_ddpg_default_and_the_one_it_replaced_state_their_own_measured_scores():
     # The README's first command runs the default's budget, where its line was measured.
     for preset, steps, score in (
-        ("default", 105_000, "3,100"),
+        ("default", 105_000, "3,150"),
         ("crossq128-avg", 150_000, "3,200"),
     ):
         config = from_preset(preset, algo="ddpg", out="/tmp/x")

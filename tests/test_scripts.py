@@ -94,5 +94,5 @@ def test_a_shipped_agent_s_command_names_only_what_differs_from_its_preset_on_it
     # A manifest from before a setting existed: its run had the setting's default (0.0),
     # which differs from the preset's now, so the command names it.
     del config["actor_average_tau"]
-    assert from_preset("default", algo="ddpg").actor_average_tau == 0.005
+    assert from_preset("default", algo="ddpg").actor_average_tau == 0.001
     assert training_command(config) == f"{head} --actor-average-tau 0.0"

@@ -127,15 +127,17 @@ _CROSSQ_128 = dict(_CROSSQ, actor_hidden=(128, 128), critic_hidden=(128, 128))
 PRESETS = {
     # What learns Hopper the most per CPU-second of those measured (BENCHMARKS.md,
     # "Hopper presets"): CrossQ-style with 2x128 actor and critic at two updates per env
-    # step, played greedily through a Polyak average of the actor at TD3's rate. On 3
-    # seeds to 300k it passed the one-update learner's curve from 60k on, at the cost per
-    # env step of the 2x256 learner at one update (BENCHMARKS.md, "two updates per env
-    # step"); the average trains the same agents and evens out the dips of the actor.
+    # step, played greedily through a Polyak average of the actor at a fifth of TD3's
+    # rate. On 3 seeds to 300k it passed the one-update learner's curve from 60k on, at
+    # the cost per env step of the 2x256 learner at one update (BENCHMARKS.md, "two
+    # updates per env step"). The average trains the same agents and evens out the dips
+    # of the actor: at 0.001 no evaluation after 150k fell below 60% of its seed's best,
+    # where TD3's 0.005 let one fall to 1415 (BENCHMARKS.md, "a slower average").
     # Its budget, 105k env steps (35 chunks), keeps the README's first command at about
-    # 20 minutes on 2 cores; by then its 3 seeds averaged 3116 (BENCHMARKS.md).
-    "default": dict(_CROSSQ_128, actor_average_tau=0.005, update_ratio=2.0, total_steps=105_000),
+    # 20 minutes on 2 cores; by then its 3 seeds averaged 3154 (BENCHMARKS.md).
+    "default": dict(_CROSSQ_128, actor_average_tau=0.001, update_ratio=2.0, total_steps=105_000),
     # The default until two updates per env step: the same learner at one, half the CPU
-    # per env step; its recorded run is `default-avg-300k`.
+    # per env step, through TD3's rate; its recorded run is `default-avg-300k`.
     "crossq128-avg": dict(_CROSSQ_128, actor_average_tau=0.005),
     # The same learner played through the trained actor itself: the default before the
     # averaged actor, and what its recorded runs `crossq128` and `default-300k` ran.
@@ -166,13 +168,13 @@ PRESETS = {
 }
 
 # Measured: the evaluations of 3 seeds of each preset at its budget (BENCHMARKS.md: the
-# default's at 105k are `default-utd2-300k`'s, crossq128-avg's at 150k
+# default's at 105k are `default-utd2-tau001-300k`'s, crossq128-avg's at 150k
 # `default-avg-300k`'s), printed at the end of
 # a run of exactly this preset and budget (results.expected_return_line). The default's
 # is the README's first command.
 EXPECTED_RETURNS = {
-    ("default", 105_000): "about 3,100 (3 seeds measured there, through the averaged "
-    "actor: 2,947, 3,137, 3,264; a single 10-episode evaluation can dip to ~2,000 "
+    ("default", 105_000): "about 3,150 (3 seeds measured there, through the averaged "
+    "actor: 3,004, 3,183, 3,274; a single 10-episode evaluation can dip to ~1,500 "
     "before 90k and recover)",
     ("crossq128-avg", 150_000): "about 3,200 (3 seeds measured there, through the "
     "averaged actor: 3,206, 3,294, 3,219; a single 10-episode evaluation can dip to "

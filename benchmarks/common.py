@@ -1,5 +1,6 @@
-"""Shared helpers for benchmarks: timing medians, hardware line, result files, and one
-DQN lane's runtime built from the run's flags and warmed past learning_starts."""
+"""Shared helpers for benchmarks: timing medians, hardware line, result files, the
+`PRESET:field=value;...` variant syntax, and one DQN lane's runtime built from the run's
+flags and warmed past learning_starts."""
 
 import json
 import os
@@ -62,6 +63,24 @@ def median_rate(fn, work: float, repeats: int) -> tuple[float, list[float]]:
         fn()
         rates.append(work / (time.perf_counter() - start))
     return statistics.median(rates), rates
+
+
+def split_variant(spec: str, flag: str) -> tuple[str, list[tuple[str, str]]]:
+    """ "PRESET[:field=value;...]" -> (preset, [(field, value), ...]), values as written:
+    the syntax of the benchmarks' variant flags. ValueError naming `flag`, the entry and
+    its malformed item.
+
+    >>> split_variant("default:update_ratio=2;batch_size=128", "--presets")
+    ('default', [('update_ratio', '2'), ('batch_size', '128')])
+    """
+    preset, _, settings = spec.partition(":")
+    pairs = []
+    for item in filter(None, settings.split(";")):
+        field, sep, value = item.partition("=")
+        if not sep or not field or not value:
+            raise ValueError(f"{flag} {spec!r}: {item!r} is not field=value")
+        pairs.append((field, value))
+    return preset, pairs
 
 
 def write_result(name: str, data: dict) -> str:

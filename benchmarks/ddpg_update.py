@@ -24,7 +24,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
-from benchmarks.common import hardware, write_result  # noqa: E402
+from benchmarks.common import hardware, split_variant, write_result  # noqa: E402
 from jaxrl_hb.algos import ALGOS  # noqa: E402
 from jaxrl_hb.core.errors import OneLineParser  # noqa: E402
 from jaxrl_hb.core.trees import Transition  # noqa: E402
@@ -36,10 +36,9 @@ DEFAULT_VARIANTS = "default,default:batch_size=128,default:batch_size=100,paper"
 
 def parse_variant(spec: str):
     """'preset:field=value;field=value' -> validated RunConfig (widths as 128x128)."""
-    preset, _, rest = spec.partition(":")
+    preset, pairs = split_variant(spec, "--variants")
     overrides = {}
-    for item in filter(None, rest.split(";")):
-        name, value = item.split("=")
+    for name, value in pairs:
         current = getattr(from_preset(preset), name)
         if isinstance(current, tuple):
             # widths as 256x256: commas already separate the variants

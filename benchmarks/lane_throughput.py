@@ -30,7 +30,7 @@ import time
 sys.path.insert(0, os.path.dirname(__file__))
 from jaxrl_hb.core.errors import OneLineParser  # noqa: E402
 
-from common import write_result  # noqa: E402
+from common import split_variant, write_result  # noqa: E402
 
 
 def steady_rate(records: list[dict]) -> float:
@@ -46,14 +46,10 @@ def parse_spec(spec: str) -> tuple[str, list[str]]:
     >>> parse_spec("default:update_ratio=2;batch_size=128")
     ('default', ['--update-ratio', '2', '--batch-size', '128'])
     """
-    preset, _, settings = spec.partition(":")
-    flags = []
-    for item in filter(None, settings.split(";")):
-        field, sep, value = item.partition("=")
-        if not sep or not field or not value:
-            raise ValueError(f"--presets {spec!r}: {item!r} is not field=value")
-        flags += ["--" + field.replace("_", "-"), value]
-    return preset, flags
+    preset, pairs = split_variant(spec, "--presets")
+    return preset, [
+        arg for field, value in pairs for arg in ("--" + field.replace("_", "-"), value)
+    ]
 
 
 def check_spec(spec: str, offered, fields) -> str | None:

@@ -3,6 +3,8 @@ records of how it was measured."""
 
 import json
 
+import pytest
+
 from benchmarks import common
 
 AVX2_EPYC = """processor\t: 0
@@ -48,3 +50,24 @@ def test_a_result_keeps_the_xla_flags_it_was_measured_under(tmp_path, monkeypatc
     assert flagged["xla_flags"] == "--xla_cpu_use_onednn=true"
     assert flagged["ms"] == 1.0 and flagged["hardware"] == plain["hardware"]
     assert "xla_flags" not in plain
+
+
+def test_a_variant_entry_splits_into_its_preset_and_its_settings_as_written():
+    assert common.split_variant("default", "--presets") == ("default", [])
+    assert common.split_variant("crossq:actor_hidden=64x64;batch_size=128;", "--variants") == (
+        "crossq",
+        [("actor_hidden", "64x64"), ("batch_size", "128")],
+    )
+    for spec, item in (("default:batch_size", "'batch_size'"), ("default:=2", "'=2'")):
+        with pytest.raises(ValueError) as error:
+            common.split_variant(spec, "--variants")
+        assert str(error.value) == f"--variants {spec!r}: {item} is not field=value"
+
+
+def test_the_update_benchmark_reads_a_variant_into_a_typed_config():
+    from benchmarks import ddpg_update
+
+    config = ddpg_update.parse_variant("default:actor_hidden=64x64;batch_size=128;twin_critics=0")
+    assert (config.preset, config.actor_hidden, config.batch_size) == ("default", (64, 64), 128)
+    assert config.twin_critics is False
+    assert config.critic_hidden == (128, 128)  # the preset's, untouched

@@ -37,9 +37,10 @@ DEFAULT_VARIANTS = "default,default:batch_size=128,default:batch_size=100,paper"
 def parse_variant(spec: str):
     """'preset:field=value;field=value' -> validated RunConfig (widths as 128x128)."""
     preset, pairs = split_variant(spec, "--variants")
+    defaults = from_preset(preset)
     overrides = {}
     for name, value in pairs:
-        current = getattr(from_preset(preset), name)
+        current = getattr(defaults, name)
         if isinstance(current, tuple):
             # widths as 256x256: commas already separate the variants
             overrides[name] = tuple(int(v) for v in value.split("x"))

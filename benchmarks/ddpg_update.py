@@ -35,20 +35,34 @@ DEFAULT_VARIANTS = "default,default:batch_size=128,default:batch_size=100,paper"
 
 
 def parse_variant(spec: str):
-    """'preset:field=value;field=value' -> validated RunConfig (widths as 128x128)."""
+    """'preset:field=value;field=value' -> validated RunConfig (widths as 128x128).
+    ValueError, one line naming the entry, for an unknown preset or field or a value
+    that does not read as the field's type."""
     preset, pairs = split_variant(spec, "--variants")
-    defaults = from_preset(preset)
+    try:
+        defaults = from_preset(preset, algo="ddpg")
+    except ValueError as e:
+        raise ValueError(f"--variants {spec!r}: {e}") from None
     overrides = {}
     for name, value in pairs:
+        if not hasattr(defaults, name):
+            raise ValueError(f"--variants {spec!r}: {name!r} is not a DDPG setting")
         current = getattr(defaults, name)
-        if isinstance(current, tuple):
-            # widths as 256x256: commas already separate the variants
-            overrides[name] = tuple(int(v) for v in value.split("x"))
-        elif isinstance(current, bool):
-            overrides[name] = value.lower() in ("1", "true")
-        else:
-            overrides[name] = type(current)(value)
-    return validate(from_preset(preset, **overrides))
+        try:
+            if isinstance(current, tuple):
+                # widths as 256x256: commas already separate the variants
+                overrides[name] = tuple(int(v) for v in value.split("x"))
+            elif isinstance(current, bool):
+                overrides[name] = value.lower() in ("1", "true")
+            else:
+                overrides[name] = type(current)(value)
+        except ValueError:
+            kind = "NxN widths" if isinstance(current, tuple) else type(current).__name__
+            raise ValueError(f"--variants {spec!r}: {name}={value!r} is not {kind}") from None
+    try:
+        return validate(from_preset(preset, algo="ddpg", **overrides))
+    except ValueError as e:
+        raise ValueError(f"--variants {spec!r}: {e}") from None
 
 
 def random_batches(num_updates: int, batch: int) -> Transition:
@@ -121,7 +135,10 @@ def main():
     args = parser.parse_args()
     variants = args.variants.split(",") if "," in args.variants else [args.variants]
     # Variants use ';' between their fields so ',' can separate variants.
-    configs = {spec: parse_variant(spec) for spec in variants}
+    try:
+        configs = {spec: parse_variant(spec) for spec in variants}
+    except ValueError as e:  # before anything compiles
+        parser.error(str(e))
     built = {
         (spec, way): build(config, args.updates, way)
         for spec, config in configs.items()

@@ -71,3 +71,40 @@ def test_the_update_benchmark_reads_a_variant_into_a_typed_config():
     assert (config.preset, config.actor_hidden, config.batch_size) == ("default", (64, 64), 128)
     assert config.twin_critics is False
     assert config.critic_hidden == (128, 128)  # the preset's, untouched
+
+
+@pytest.mark.parametrize(
+    "spec, complaint",
+    [
+        ("nope", "preset='nope' is invalid: must be one of"),
+        ("default:foo=1", "'foo' is not a DDPG setting"),
+        ("default:batch_size=x", "batch_size='x' is not int"),
+        ("default:actor_hidden=64xa", "actor_hidden='64xa' is not NxN widths"),
+        ("default:batch_size=-3", "batch-size=-3 is invalid: must be a positive integer"),
+    ],
+)
+def test_a_bad_update_variant_is_one_line_naming_its_entry(spec, complaint):
+    from benchmarks import ddpg_update
+
+    with pytest.raises(ValueError) as error:
+        ddpg_update.parse_variant(spec)
+    message = str(error.value)
+    assert message.startswith(f"--variants {spec!r}: {complaint}")
+    assert "\n" not in message
+
+
+def test_the_update_benchmark_exits_2_on_a_bad_variant_before_building(monkeypatch, capsys):
+    from benchmarks import ddpg_update
+
+    def refuse_build(*args):
+        raise AssertionError("built a variant after a bad entry")
+
+    monkeypatch.setattr(ddpg_update, "build", refuse_build)
+    monkeypatch.setattr("sys.argv", ["ddpg_update.py", "--variants", "default,default:foo=1"])
+    with pytest.raises(SystemExit) as exit_:
+        ddpg_update.main()
+    assert exit_.value.code == 2
+    assert (
+        capsys.readouterr().err
+        == "error: --variants 'default:foo=1': 'foo' is not a DDPG setting\n"
+    )

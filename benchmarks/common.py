@@ -83,6 +83,22 @@ def split_variant(spec: str, flag: str) -> tuple[str, list[tuple[str, str]]]:
     return preset, pairs
 
 
+def variant_complaint(spec: str, flag: str, presets, fields) -> str | None:
+    """The one-line complaint about a DDPG variant entry given to `flag`, or None if it
+    names one of `presets` and only settings in `fields` (a setting may be spelled with
+    '-' for '_', as the run's flags spell it)."""
+    try:
+        preset, pairs = split_variant(spec, flag)
+    except ValueError as e:
+        return str(e)
+    if preset not in presets:
+        return f"{flag} {spec!r}: {preset!r} is not a DDPG preset (one of {sorted(presets)})"
+    unknown = [name for name, _ in pairs if name.replace("-", "_") not in fields]
+    if unknown:
+        return f"{flag} {spec!r}: {unknown[0]!r} is not a DDPG setting"
+    return None
+
+
 def write_result(name: str, data: dict) -> str:
     """Write results/<name>.json with the command line, hardware and JAX backend added."""
     import sys

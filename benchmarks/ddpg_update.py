@@ -14,6 +14,7 @@ Each variant's block update is also costed by XLA (FLOPs per update), so the rat
 what fraction of the CPU's arithmetic peak the update reaches.
 """
 
+import dataclasses
 import os
 import statistics
 import sys
@@ -24,7 +25,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
-from benchmarks.common import hardware, split_variant, write_result  # noqa: E402
+from benchmarks.common import hardware, split_variant, variant_complaint, write_result  # noqa: E402
 from jaxrl_hb.algos import ALGOS  # noqa: E402
 from jaxrl_hb.core.errors import OneLineParser  # noqa: E402
 from jaxrl_hb.core.trees import Transition  # noqa: E402
@@ -32,21 +33,22 @@ from jaxrl_hb.envs.hopper import HopperMJX  # noqa: E402
 from jaxrl_hb.launch.config import from_preset, to_hparams, validate  # noqa: E402
 
 DEFAULT_VARIANTS = "default,default:batch_size=128,default:batch_size=100,paper"
+# The settings a variant may name: the fields of a DDPG run config.
+DDPG_FIELDS = {f.name for f in dataclasses.fields(from_preset("default", algo="ddpg"))}
 
 
 def parse_variant(spec: str):
     """'preset:field=value;field=value' -> validated RunConfig (widths as 128x128).
     ValueError, one line naming the entry, for an unknown preset or field or a value
     that does not read as the field's type."""
+    complaint = variant_complaint(spec, "--variants", ALGOS["ddpg"].presets, DDPG_FIELDS)
+    if complaint:
+        raise ValueError(complaint)
     preset, pairs = split_variant(spec, "--variants")
-    try:
-        defaults = from_preset(preset, algo="ddpg")
-    except ValueError as e:
-        raise ValueError(f"--variants {spec!r}: {e}") from None
+    defaults = from_preset(preset, algo="ddpg")
     overrides = {}
     for name, value in pairs:
-        if not hasattr(defaults, name):
-            raise ValueError(f"--variants {spec!r}: {name!r} is not a DDPG setting")
+        name = name.replace("-", "_")
         current = getattr(defaults, name)
         try:
             if isinstance(current, tuple):

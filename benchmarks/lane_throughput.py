@@ -30,7 +30,7 @@ import time
 sys.path.insert(0, os.path.dirname(__file__))
 from jaxrl_hb.core.errors import OneLineParser  # noqa: E402
 
-from common import split_variant, write_result  # noqa: E402
+from common import split_variant, variant_complaint, write_result  # noqa: E402
 
 
 def steady_rate(records: list[dict]) -> float:
@@ -50,21 +50,6 @@ def parse_spec(spec: str) -> tuple[str, list[str]]:
     return preset, [
         arg for field, value in pairs for arg in ("--" + field.replace("_", "-"), value)
     ]
-
-
-def check_spec(spec: str, offered, fields) -> str | None:
-    """The one-line complaint about a `--presets` entry, or None if it names a DDPG
-    preset and settings of the DDPG config."""
-    try:
-        preset, flags = parse_spec(spec)
-    except ValueError as e:
-        return str(e)
-    if preset not in offered:
-        return f"--presets {spec!r}: {preset!r} is not a DDPG preset (one of {sorted(offered)})"
-    unknown = [name for name in (f[2:].replace("-", "_") for f in flags[::2]) if name not in fields]
-    if unknown:
-        return f"--presets {spec!r}: {unknown[0]!r} is not a DDPG setting"
-    return None
 
 
 def measure(lanes: int, chunks: int, preset: str = "default") -> dict:
@@ -118,7 +103,7 @@ def main() -> None:
     offered = ALGOS["ddpg"].presets
     fields = {f.name for f in dataclasses.fields(from_preset("default", algo="ddpg"))}
     for preset in args.presets:
-        complaint = check_spec(preset, offered, fields)
+        complaint = variant_complaint(preset, "--presets", offered, fields)
         if complaint:
             parser.error(complaint)
     rows = []

@@ -76,7 +76,7 @@ def test_the_update_benchmark_reads_a_variant_into_a_typed_config():
 @pytest.mark.parametrize(
     "spec, complaint",
     [
-        ("nope", "preset='nope' is invalid: must be one of"),
+        ("nope", "'nope' is not a DDPG preset (one of"),
         ("default:foo=1", "'foo' is not a DDPG setting"),
         ("default:batch_size=x", "batch_size='x' is not int"),
         ("default:actor_hidden=64xa", "actor_hidden='64xa' is not NxN widths"),

@@ -3,7 +3,7 @@ comparisons it prints."""
 
 import pytest
 
-from benchmarks import lane_throughput
+from benchmarks import common, lane_throughput
 
 
 def test_the_steady_rate_is_lane_0s_from_its_second_record_to_its_last():
@@ -52,6 +52,7 @@ def test_a_preset_entry_carries_its_settings_as_run_flags():
     "spec, complaint",
     [
         ("default:update_ratio=2", None),
+        ("default:update-ratio=2", None),  # as the run's flag spells it
         ("nope", "--presets 'nope': 'nope' is not a DDPG preset (one of ['crossq', 'default'])"),
         ("default:lr=1", "--presets 'default:lr=1': 'lr' is not a DDPG setting"),
         ("default:=2", "--presets 'default:=2': '=2' is not field=value"),
@@ -59,4 +60,4 @@ def test_a_preset_entry_carries_its_settings_as_run_flags():
 )
 def test_a_bad_preset_entry_is_named_before_anything_runs(spec, complaint):
     fields = {"update_ratio", "batch_size"}
-    assert lane_throughput.check_spec(spec, ["default", "crossq"], fields) == complaint
+    assert common.variant_complaint(spec, "--presets", ["default", "crossq"], fields) == complaint

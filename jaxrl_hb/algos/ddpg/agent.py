@@ -16,6 +16,10 @@ the target half under a stop-gradient:
 With `actor_average_tau` > 0 it also keeps a Polyak average of the actor (in the
 state's otherwise unused `target_actor_params`) that only greedy evaluation, videos and
 exports use: training, exploration and the targets stay on the actor itself.
+
+With `hyperspherical` it is TD3 on SimbaV2-style networks (Lee et al. 2025): inputs
+normalised by running statistics, features and weights kept on the unit sphere
+(`core/hyperspherical.py`), the critic's scalar head in units of its running reward RMS.
 """
 
 import functools
@@ -28,8 +32,16 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from jaxrl_hb.algos.ddpg.networks import Actor, Critic, RenormActor, RenormCritic
+from jaxrl_hb.algos.ddpg.networks import (
+    Actor,
+    Critic,
+    HyperActor,
+    HyperCritic,
+    RenormActor,
+    RenormCritic,
+)
 from jaxrl_hb.core.agent import Agent, apply_lr, select_tree, soft_update
+from jaxrl_hb.core.hyperspherical import project_hyper_kernels
 from jaxrl_hb.core.networks import unit_norm_hidden_layers
 from jaxrl_hb.core.trees import PyTree, Transition
 
@@ -191,8 +203,8 @@ def crossq_critic_loss(params, critic, stats, joint_obs, joint_action, batch, hp
 
 
 def crossq_actor_loss(params, actor, critic, stats, first_critic, obs):
-    """-mean Q_1(s, mu(s)) with the actor in training mode (batch renorm); aux: its
-    updated batch statistics."""
+    """-mean Q_1(s, mu(s)) with the actor in training mode (its batch renorm, or its
+    running input statistics, move); aux: its updated batch statistics."""
     action, updated = actor.apply(
         {"params": params, "batch_stats": stats}, obs, train=True, mutable=["batch_stats"]
     )
@@ -289,6 +301,94 @@ def make_crossq_learner(
     return Learner(init, policy, critic_step, actor_step, greedy)
 
 
+def hyper_critic_loss(params, critic, stats, batch, target_q):
+    """Sum over critics of the mean squared Bellman error of hyperspherical critics, in
+    training mode (their running statistics move on the batch's obs and rewards); aux:
+    (Q_0 [batch], the updated statistics)."""
+
+    def one(variables):
+        return critic.apply(
+            variables, batch.obs, batch.action, batch.reward, train=True, mutable=["batch_stats"]
+        )
+
+    q, updated = jax.vmap(one)({"params": params, "batch_stats": stats})  # q [critics, batch]
+    total = jnp.sum(jnp.mean(jnp.square(q - target_q[None]), axis=-1))
+    return total, (q[0], updated["batch_stats"])
+
+
+def make_hyper_learner(actor, critic, obs_dim, action_dim, num_critics, low, high, adam):
+    """TD3 on SimbaV2-style hyperspherical networks (`core/hyperspherical.py`).
+
+    As `make_td3_learner` (Polyak-averaged targets, twin critics, smoothed target
+    actions, delayed actor), but actor_params / critic_params hold flax variables
+    {"params", "batch_stats"}: the running input statistics, moved by each network's
+    training pass, travel with the weights into the targets. The optimizers see
+    "params" only, and after every step each unit-norm kernel is projected back onto
+    the sphere (`project_hyper_kernels`).
+    """
+
+    def init(key: chex.PRNGKey) -> DDPGState:
+        actor_vars, critic_vars = init_networks(
+            key, actor, critic, obs_dim, action_dim, num_critics
+        )
+        return DDPGState(
+            actor_params=actor_vars,
+            critic_params=critic_vars,
+            target_actor_params=actor_vars,
+            target_critic_params=critic_vars,
+            actor_opt_state=adam.init(actor_vars["params"]),
+            critic_opt_state=adam.init(critic_vars["params"]),
+            updates=jnp.zeros((), jnp.int32),
+        )
+
+    def policy(state: DDPGState, obs):
+        return actor.apply(state.actor_params, obs)
+
+    def target_policy(state: DDPGState, obs):
+        return actor.apply(state.target_actor_params, obs)
+
+    def critic_step(state: DDPGState, batch: Transition, hparams: HParams, key):
+        next_action = smoothed_next_action(target_policy, state, batch, hparams, key, low, high)
+        targets = jax.vmap(lambda v: critic.apply(v, batch.next_obs, next_action))
+        next_q = jnp.min(targets(state.target_critic_params), axis=0)
+        target_q = jax.lax.stop_gradient(td_target(batch, next_q, hparams.gamma))
+        stats = state.critic_params["batch_stats"]
+        (c_loss, (q, new_stats)), grads = jax.value_and_grad(hyper_critic_loss, has_aux=True)(
+            state.critic_params["params"], critic, stats, batch, target_q
+        )
+        params, critic_opt_state = adam_step(
+            grads, state.critic_opt_state, state.critic_params["params"], hparams.critic_lr, adam
+        )
+        state = state.replace(
+            critic_params={"params": project_hyper_kernels(params), "batch_stats": new_stats},
+            critic_opt_state=critic_opt_state,
+        )
+        return state, c_loss, q
+
+    def actor_step(state: DDPGState, obs: chex.Array, hparams: HParams):
+        first_critic = jax.tree.map(lambda x: x[0], state.critic_params)
+        stats = state.actor_params["batch_stats"]
+        # The actor's own statistics move on its batch, as batch renorm's do in CrossQ.
+        (a_loss, new_stats), grads = jax.value_and_grad(crossq_actor_loss, has_aux=True)(
+            state.actor_params["params"], actor, critic, stats, first_critic, obs
+        )
+        params, actor_opt_state = adam_step(
+            grads, state.actor_opt_state, state.actor_params["params"], hparams.actor_lr, adam
+        )
+        actor_vars = {"params": project_hyper_kernels(params), "batch_stats": new_stats}
+        state = state.replace(
+            actor_params=actor_vars,
+            actor_opt_state=actor_opt_state,
+            target_actor_params=soft_update(state.target_actor_params, actor_vars, hparams.tau),
+            target_critic_params=soft_update(
+                state.target_critic_params, state.critic_params, hparams.tau
+            ),
+        )
+        return state, a_loss
+
+    return Learner(init, policy, critic_step, actor_step, greedy=policy)
+
+
 def _act(
     learner: Learner, limits: tuple, state: DDPGState, obs, key, hparams: HParams, env_step
 ) -> chex.Array:
@@ -366,6 +466,7 @@ def make_ddpg(
     adam_beta1: float = 0.9,
     weight_norm: bool = False,
     actor_average_tau: float = 0.0,
+    hyperspherical: bool = False,
 ) -> Agent:
     """Build DDPG's pure functions for the given (static) network shapes.
 
@@ -374,6 +475,7 @@ def make_ddpg(
     batch_renorm switches to the CrossQ-style learner (module docstring); weight_norm
     (with it only) keeps its hidden layers' weights at unit norm per unit, and
     actor_average_tau (with it only) has greedy actions come from an averaged actor.
+    hyperspherical switches to TD3 on SimbaV2-style networks (`make_hyper_learner`).
     """
     # Adam without its learning rate: the rate is applied from hparams inside the steps,
     # so it stays an array leaf that a sweep can vary instead of a constant in a closure.
@@ -386,6 +488,9 @@ def make_ddpg(
         learner = make_crossq_learner(
             actor, critic, *shapes, weight_norm=weight_norm, actor_average_tau=actor_average_tau
         )
+    elif hyperspherical:
+        actor = HyperActor(tuple(actor_hidden), action_dim, action_low, action_high)
+        learner = make_hyper_learner(actor, HyperCritic(tuple(critic_hidden)), *shapes)
     else:
         actor = Actor(tuple(actor_hidden), action_dim, action_low, action_high)
         critic = Critic(tuple(critic_hidden), critic_layer_norm)

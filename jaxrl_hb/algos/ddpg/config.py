@@ -7,6 +7,7 @@ its `check` is run for it alone, and `validate` holds the checks that relate fie
 """
 
 from dataclasses import dataclass
+from importlib import metadata
 
 from jaxrl_hb.core import fields
 from jaxrl_hb.core.fields import (
@@ -84,6 +85,12 @@ class DDPGSettings:
         "(0: the actor itself)",
         check=in_range(0, 1),
     )
+    hyperspherical: bool = setting(
+        False,
+        "SimbaV2-style networks on TD3: running-normalised inputs, unit-norm features and "
+        "weights, residual blocks; --actor-hidden/--critic-hidden give one width per "
+        "block, all equal (e.g. 128 for one block)",
+    )
     adam_beta1: float = setting(
         0.9, "Adam's first-moment decay (CrossQ: 0.5)", check=in_range(0, 1, high_open=True)
     )
@@ -148,6 +155,21 @@ PRESETS = {
     # CrossQ-style at 2x256: faster per env step (3028 at 96k against 1605 at 90k), at
     # 2.8x the cost per update.
     "crossq": dict(_CROSSQ),
+    # TD3 on SimbaV2-style hyperspherical networks (Lee et al. 2025): one residual block
+    # of width 128 in actor and critic, SimbaV2's Adam rate 1e-4 (without its decay), at
+    # two updates per env step on 12 envs, learning from 5k steps as the CrossQ presets.
+    # Its 300k run is `hyper128-300k` (BENCHMARKS.md, "hyperspherical networks").
+    "hyper128": dict(
+        hyperspherical=True,
+        critic_layer_norm=False,
+        actor_hidden=(128,),
+        critic_hidden=(128,),
+        actor_lr=1e-4,
+        critic_lr=1e-4,
+        update_ratio=2.0,
+        num_envs=12,
+        learning_starts=5_000,
+    ),
     # The paper's Table II: lr 1e-3, gamma 0.99, tau 0.001, memory 200k, batch 32; one
     # hidden layer per network, the critic's larger (our reading of its Fig. 10).
     "paper": dict(
@@ -191,6 +213,32 @@ def env_steps_per_chunk(config) -> int:
     return config.periods_per_chunk * config.num_envs  # a period is one vector step
 
 
+def jax_release() -> tuple[int, int]:
+    """(major, minor) of the installed jax, read without importing it."""
+    major, minor = metadata.version("jax").split(".")[:2]
+    return int(major), int(minor)
+
+
+def check_hyperspherical(config) -> None:
+    """The settings a hyperspherical learner cannot take with it (ConfigError)."""
+    if jax_release() < (0, 11):
+        # Measured: under jax 0.10.2 on CPU its compiled training chunk stalls at 0% CPU
+        # and never returns (the same update outside the loop runs); 0.12.1 runs it.
+        reject(
+            config,
+            "hyperspherical",
+            f"off under jax {metadata.version('jax')}: it needs jax >= 0.11 (the Python "
+            "3.12 install), whose CPU runtime runs its training chunk",
+        )
+    if config.batch_renorm:
+        reject(config, "batch_renorm", "off with --hyperspherical (a TD3 learner)")
+    if config.critic_layer_norm:
+        reject(config, "critic_layer_norm", "off with --hyperspherical (it normalises the critic)")
+    for name in ("actor_hidden", "critic_hidden"):
+        if len(set(getattr(config, name))) != 1:
+            reject(config, name, "one width, repeated per block, with --hyperspherical")
+
+
 def validate(config) -> None:
     """Raise ConfigError naming the first bad relation between DDPG fields (each
     field's own check has run: `fields.check_fields`)."""
@@ -206,6 +254,8 @@ def validate(config) -> None:
             "actor_average_tau",
             "0 without --batch-renorm (TD3's target actor is already an average)",
         )
+    if config.hyperspherical:
+        check_hyperspherical(config)
     if config.batch_renorm and config.critic_layer_norm:
         reject(config, "critic_layer_norm", "off with --batch-renorm (it normalises the critic)")
     if config.update_ratio <= 0 or config.updates_per_step < 1:

@@ -89,6 +89,7 @@ def build_agent(config) -> Agent:
         adam_beta1=config.adam_beta1,
         weight_norm=config.weight_norm,
         actor_average_tau=config.actor_average_tau,
+        hyperspherical=config.hyperspherical,
     )
 
 

@@ -211,6 +211,11 @@ BAD_INPUTS = [
     ),
     (["--actor-average-tau", "1.5"], "actor-average-tau=1.5 is invalid: must be in [0, 1]"),
     (
+        ["--preset", "hyper128", "--critic-hidden", "128,64"],
+        "critic-hidden=(128, 64) is invalid: must be one width, repeated per block",
+    ),
+    (["--hyperspherical"], "batch-renorm=True is invalid: must be off with --hyperspherical"),
+    (
         ["--preset", "td3", "--actor-average-tau", "0.01"],
         "actor-average-tau=0.01 is invalid: must be 0 without --batch-renorm",
     ),

@@ -221,6 +221,13 @@ def jax_release() -> tuple[int, int]:
 
 def check_hyperspherical(config) -> None:
     """The settings a hyperspherical learner cannot take with it (ConfigError)."""
+    if config.batch_renorm:
+        reject(config, "batch_renorm", "off with --hyperspherical (a TD3 learner)")
+    if config.critic_layer_norm:
+        reject(config, "critic_layer_norm", "off with --hyperspherical (it normalises the critic)")
+    for name in ("actor_hidden", "critic_hidden"):
+        if len(set(getattr(config, name))) != 1:
+            reject(config, name, "one width, repeated per block, with --hyperspherical")
     if jax_release() < (0, 11):
         # Measured: under jax 0.10.2 on CPU its compiled training chunk stalls at 0% CPU
         # and never returns (the same update outside the loop runs); 0.12.1 runs it.
@@ -230,13 +237,6 @@ def check_hyperspherical(config) -> None:
             f"off under jax {metadata.version('jax')}: it needs jax >= 0.11 (the Python "
             "3.12 install), whose CPU runtime runs its training chunk",
         )
-    if config.batch_renorm:
-        reject(config, "batch_renorm", "off with --hyperspherical (a TD3 learner)")
-    if config.critic_layer_norm:
-        reject(config, "critic_layer_norm", "off with --hyperspherical (it normalises the critic)")
-    for name in ("actor_hidden", "critic_hidden"):
-        if len(set(getattr(config, name))) != 1:
-            reject(config, name, "one width, repeated per block, with --hyperspherical")
 
 
 def validate(config) -> None:

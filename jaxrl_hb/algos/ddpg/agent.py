@@ -127,35 +127,55 @@ def init_networks(key, actor, critic, obs_dim: int, action_dim: int, num_critics
     return actor.init(actor_key, obs), critic_vars
 
 
+def td3_state(key, actor, critic, shapes: tuple, adam, trained=lambda v: v) -> DDPGState:
+    """A fresh state of a learner with target networks: the targets start as copies of
+    the networks, the optimizers on `trained(variables)` (the variables themselves, or
+    their "params" where they carry batch statistics). shapes: (obs_dim, action_dim,
+    num_critics)."""
+    actor_vars, critic_vars = init_networks(key, actor, critic, *shapes)
+    return DDPGState(
+        actor_params=actor_vars,
+        critic_params=critic_vars,
+        target_actor_params=actor_vars,
+        target_critic_params=critic_vars,
+        actor_opt_state=adam.init(trained(actor_vars)),
+        critic_opt_state=adam.init(trained(critic_vars)),
+        updates=jnp.zeros((), jnp.int32),
+    )
+
+
+def td3_target_q(actor, critic, state, batch: Transition, hparams: HParams, key, low, high):
+    """TD3's fixed target [batch]: r + gamma * (1 - terminated) * min_i Q'_i(s', a') with
+    a' the target actor's smoothed action (no gradient)."""
+    target_policy = lambda s, obs: actor.apply(s.target_actor_params, obs)  # noqa: E731
+    next_action = smoothed_next_action(target_policy, state, batch, hparams, key, low, high)
+    next_q = jnp.min(
+        ensemble_q(critic, state.target_critic_params, batch.next_obs, next_action), axis=0
+    )
+    return jax.lax.stop_gradient(td_target(batch, next_q, hparams.gamma))
+
+
+def with_targets_moved(state: DDPGState, hparams: HParams) -> DDPGState:
+    """Both target networks moved towards the networks by Polyak averaging at tau."""
+    return state.replace(
+        target_actor_params=soft_update(state.target_actor_params, state.actor_params, hparams.tau),
+        target_critic_params=soft_update(
+            state.target_critic_params, state.critic_params, hparams.tau
+        ),
+    )
+
+
 def make_td3_learner(actor, critic, obs_dim, action_dim, num_critics, low, high, adam):
     """DDPG with TD3's options: target networks moved by Polyak averaging."""
 
     def init(key: chex.PRNGKey) -> DDPGState:
-        actor_params, critic_params = init_networks(
-            key, actor, critic, obs_dim, action_dim, num_critics
-        )
-        return DDPGState(
-            actor_params=actor_params,
-            critic_params=critic_params,
-            target_actor_params=actor_params,
-            target_critic_params=critic_params,
-            actor_opt_state=adam.init(actor_params),
-            critic_opt_state=adam.init(critic_params),
-            updates=jnp.zeros((), jnp.int32),
-        )
+        return td3_state(key, actor, critic, (obs_dim, action_dim, num_critics), adam)
 
     def policy(state: DDPGState, obs):
         return actor.apply(state.actor_params, obs)
 
-    def target_policy(state: DDPGState, obs):
-        return actor.apply(state.target_actor_params, obs)
-
     def critic_step(state: DDPGState, batch: Transition, hparams: HParams, key):
-        next_action = smoothed_next_action(target_policy, state, batch, hparams, key, low, high)
-        next_q = jnp.min(
-            ensemble_q(critic, state.target_critic_params, batch.next_obs, next_action), axis=0
-        )
-        target_q = jax.lax.stop_gradient(td_target(batch, next_q, hparams.gamma))
+        target_q = td3_target_q(actor, critic, state, batch, hparams, key, low, high)
         (c_loss, q), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(
             state.critic_params, critic, target_q, batch
         )
@@ -172,15 +192,8 @@ def make_td3_learner(actor, critic, obs_dim, action_dim, num_critics, low, high,
         actor_params, actor_opt_state = adam_step(
             a_grads, state.actor_opt_state, state.actor_params, hparams.actor_lr, adam
         )
-        state = state.replace(
-            actor_params=actor_params,
-            actor_opt_state=actor_opt_state,
-            target_actor_params=soft_update(state.target_actor_params, actor_params, hparams.tau),
-            target_critic_params=soft_update(
-                state.target_critic_params, state.critic_params, hparams.tau
-            ),
-        )
-        return state, a_loss
+        state = state.replace(actor_params=actor_params, actor_opt_state=actor_opt_state)
+        return with_targets_moved(state, hparams), a_loss
 
     return Learner(init, policy, critic_step, actor_step, greedy=policy)
 
@@ -210,6 +223,43 @@ def crossq_actor_loss(params, actor, critic, stats, first_critic, obs):
     )
     q = critic.apply(first_critic, obs, action, train=False)
     return -jnp.mean(q), updated["batch_stats"]
+
+
+def step_variables(grads, opt_state, variables, new_stats, lr, adam, project):
+    """One Adam step on a network's variables["params"], `project` applied to the result
+    and its batch statistics replaced by `new_stats`: (variables, opt_state)."""
+    params, opt_state = adam_step(grads, opt_state, variables["params"], lr, adam)
+    return {"params": project(params), "batch_stats": new_stats}, opt_state
+
+
+def with_critic_stepped(state: DDPGState, grads, new_stats, hparams: HParams, adam, project):
+    """The state with the critic's variables stepped by `step_variables` (its rate
+    hparams.critic_lr), where the critic carries batch statistics."""
+    critic_vars, opt_state = step_variables(
+        grads,
+        state.critic_opt_state,
+        state.critic_params,
+        new_stats,
+        hparams.critic_lr,
+        adam,
+        project,
+    )
+    return state.replace(critic_params=critic_vars, critic_opt_state=opt_state)
+
+
+def actor_variables_step(state: DDPGState, obs, hparams: HParams, actor, critic, adam, project):
+    """The actor's step where both networks carry batch statistics (the CrossQ-style and
+    hyperspherical learners): the gradient of `crossq_actor_loss` against the first
+    critic, then `step_variables`. -> (actor variables, actor opt state, actor loss)."""
+    first_critic = jax.tree.map(lambda x: x[0], state.critic_params)
+    stats = state.actor_params["batch_stats"]
+    (a_loss, new_stats), grads = jax.value_and_grad(crossq_actor_loss, has_aux=True)(
+        state.actor_params["params"], actor, critic, stats, first_critic, obs
+    )
+    actor_vars, opt_state = step_variables(
+        grads, state.actor_opt_state, state.actor_params, new_stats, hparams.actor_lr, adam, project
+    )
+    return actor_vars, opt_state, a_loss
 
 
 def make_crossq_learner(
@@ -267,25 +317,15 @@ def make_crossq_learner(
         (c_loss, (q, new_stats)), grads = jax.value_and_grad(crossq_critic_loss, has_aux=True)(
             state.critic_params["params"], critic, stats, joint_obs, joint_action, batch, hparams
         )
-        params, critic_opt_state = adam_step(
-            grads, state.critic_opt_state, state.critic_params["params"], hparams.critic_lr, adam
-        )
-        state = state.replace(
-            critic_params={"params": normalised(params, critic), "batch_stats": new_stats},
-            critic_opt_state=critic_opt_state,
+        state = with_critic_stepped(
+            state, grads, new_stats, hparams, adam, lambda p: normalised(p, critic)
         )
         return state, c_loss, q
 
     def actor_step(state: DDPGState, obs: chex.Array, hparams: HParams):
-        first_critic = jax.tree.map(lambda x: x[0], state.critic_params)
-        stats = state.actor_params["batch_stats"]
-        (a_loss, new_stats), grads = jax.value_and_grad(crossq_actor_loss, has_aux=True)(
-            state.actor_params["params"], actor, critic, stats, first_critic, obs
+        actor_vars, actor_opt_state, a_loss = actor_variables_step(
+            state, obs, hparams, actor, critic, adam, lambda p: normalised(p, actor)
         )
-        params, actor_opt_state = adam_step(
-            grads, state.actor_opt_state, state.actor_params["params"], hparams.actor_lr, adam
-        )
-        actor_vars = {"params": normalised(params, actor), "batch_stats": new_stats}
         average = state.target_actor_params
         if actor_average_tau:
             average = soft_update(average, actor_vars, actor_average_tau)
@@ -328,63 +368,28 @@ def make_hyper_learner(actor, critic, obs_dim, action_dim, num_critics, low, hig
     """
 
     def init(key: chex.PRNGKey) -> DDPGState:
-        actor_vars, critic_vars = init_networks(
-            key, actor, critic, obs_dim, action_dim, num_critics
-        )
-        return DDPGState(
-            actor_params=actor_vars,
-            critic_params=critic_vars,
-            target_actor_params=actor_vars,
-            target_critic_params=critic_vars,
-            actor_opt_state=adam.init(actor_vars["params"]),
-            critic_opt_state=adam.init(critic_vars["params"]),
-            updates=jnp.zeros((), jnp.int32),
-        )
+        shapes = (obs_dim, action_dim, num_critics)
+        return td3_state(key, actor, critic, shapes, adam, trained=lambda v: v["params"])
 
     def policy(state: DDPGState, obs):
         return actor.apply(state.actor_params, obs)
 
-    def target_policy(state: DDPGState, obs):
-        return actor.apply(state.target_actor_params, obs)
-
     def critic_step(state: DDPGState, batch: Transition, hparams: HParams, key):
-        next_action = smoothed_next_action(target_policy, state, batch, hparams, key, low, high)
-        targets = jax.vmap(lambda v: critic.apply(v, batch.next_obs, next_action))
-        next_q = jnp.min(targets(state.target_critic_params), axis=0)
-        target_q = jax.lax.stop_gradient(td_target(batch, next_q, hparams.gamma))
+        target_q = td3_target_q(actor, critic, state, batch, hparams, key, low, high)
         stats = state.critic_params["batch_stats"]
         (c_loss, (q, new_stats)), grads = jax.value_and_grad(hyper_critic_loss, has_aux=True)(
             state.critic_params["params"], critic, stats, batch, target_q
         )
-        params, critic_opt_state = adam_step(
-            grads, state.critic_opt_state, state.critic_params["params"], hparams.critic_lr, adam
-        )
-        state = state.replace(
-            critic_params={"params": project_hyper_kernels(params), "batch_stats": new_stats},
-            critic_opt_state=critic_opt_state,
-        )
+        state = with_critic_stepped(state, grads, new_stats, hparams, adam, project_hyper_kernels)
         return state, c_loss, q
 
     def actor_step(state: DDPGState, obs: chex.Array, hparams: HParams):
-        first_critic = jax.tree.map(lambda x: x[0], state.critic_params)
-        stats = state.actor_params["batch_stats"]
         # The actor's own statistics move on its batch, as batch renorm's do in CrossQ.
-        (a_loss, new_stats), grads = jax.value_and_grad(crossq_actor_loss, has_aux=True)(
-            state.actor_params["params"], actor, critic, stats, first_critic, obs
+        actor_vars, actor_opt_state, a_loss = actor_variables_step(
+            state, obs, hparams, actor, critic, adam, project_hyper_kernels
         )
-        params, actor_opt_state = adam_step(
-            grads, state.actor_opt_state, state.actor_params["params"], hparams.actor_lr, adam
-        )
-        actor_vars = {"params": project_hyper_kernels(params), "batch_stats": new_stats}
-        state = state.replace(
-            actor_params=actor_vars,
-            actor_opt_state=actor_opt_state,
-            target_actor_params=soft_update(state.target_actor_params, actor_vars, hparams.tau),
-            target_critic_params=soft_update(
-                state.target_critic_params, state.critic_params, hparams.tau
-            ),
-        )
-        return state, a_loss
+        state = state.replace(actor_params=actor_vars, actor_opt_state=actor_opt_state)
+        return with_targets_moved(state, hparams), a_loss
 
     return Learner(init, policy, critic_step, actor_step, greedy=policy)
 

@@ -158,7 +158,8 @@ PRESETS = {
     # TD3 on SimbaV2-style hyperspherical networks (Lee et al. 2025): one residual block
     # of width 128 in actor and critic, SimbaV2's Adam rate 1e-4 (without its decay), at
     # two updates per env step on 12 envs, learning from 5k steps as the CrossQ presets.
-    # Its 300k run is `hyper128-300k` (BENCHMARKS.md, "hyperspherical networks").
+    # Its run `hyper128-300k` (BENCHMARKS.md, "Hyperspherical networks") scored 1107 at
+    # 105k against the default's 3154, at 2.9x the default's cost per env step.
     "hyper128": dict(
         hyperspherical=True,
         critic_layer_norm=False,

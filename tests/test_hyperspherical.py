@@ -260,3 +260,62 @@ def test_the_hyperspherical_learner_is_refused_under_jax_older_than_0_11(
         return
     with pytest.raises(ConfigError, match=r"hyperspherical=True is invalid: must be off under jax"):
         ddpg_config.validate(config)
+
+
+def _hyper_policy_with_moved_statistics():
+    """(config, agent, state) of a fresh probe-env hyperspherical agent whose actor's
+    running observation statistics are moved off their init (mean 1.5, var 4), so a
+    policy that dropped them would act differently."""
+    from jaxrl_hb.launch import policy
+
+    config = from_preset("hyper128", algo="ddpg", env="probe")
+    agent, state = policy.initial_agent(config)
+    stats = state.actor_params["batch_stats"]["RunningNorm_0"]
+    moved = {
+        **stats,
+        "mean": jnp.full_like(stats["mean"], 1.5),
+        "var": jnp.full_like(stats["var"], 4.0),
+    }
+    actor = {**state.actor_params, "batch_stats": {"RunningNorm_0": moved}}
+    return config, agent, state.replace(actor_params=actor)
+
+
+def test_a_hyperspherical_policy_keeps_the_actors_running_statistics():
+    from jaxrl_hb.launch import policy
+
+    config, agent, state = _hyper_policy_with_moved_statistics()
+    spec = policy.make_spec(config, 0)
+    leaves = policy.greedy_leaves(agent, state, spec)
+    assert all(path.startswith(".actor_params") for path in leaves)
+    assert {
+        ".actor_params['batch_stats']['RunningNorm_0']['mean']",
+        ".actor_params['batch_stats']['RunningNorm_0']['var']",
+    } <= set(leaves)
+    assert not any("critic" in path for path in leaves)
+    # The stored leaves in a fresh template act as the whole moved agent, and the
+    # statistics matter: the template alone acts otherwise.
+    _, template = policy.initial_agent(config)
+    filled = policy.fill_template(template, leaves, "test")
+    obs = np.random.default_rng(0).normal(size=(5, 2)).astype(np.float32)
+    greedy = jax.jit(agent.greedy)
+    np.testing.assert_array_equal(greedy(filled, obs), greedy(state, obs))
+    assert not np.allclose(greedy(template, obs), greedy(state, obs))
+
+
+@pytest.mark.skipif(
+    ddpg_config.jax_release() < (0, 11), reason="a hyperspherical config validates on jax >= 0.11"
+)
+def test_a_hyperspherical_policy_file_loads_to_the_same_actions(tmp_path):
+    import jaxrl_hb
+    from jaxrl_hb.launch import policy
+    from jaxrl_hb.launch.config import to_json_dict
+    from jaxrl_hb.store import policy_file
+
+    config, agent, state = _hyper_policy_with_moved_statistics()
+    spec = policy.make_spec(config, 0)
+    leaves = policy.greedy_leaves(agent, state, spec)
+    manifest = {"spec": spec.to_json(), "config": to_json_dict(config)}
+    policy_file.write(str(tmp_path / "pol"), leaves, manifest)
+    loaded = jaxrl_hb.load_policy(tmp_path / "pol")
+    obs = np.random.default_rng(1).normal(size=(7, 2)).astype(np.float32)
+    np.testing.assert_array_equal(loaded(obs), np.asarray(jax.jit(agent.greedy)(state, obs)))

@@ -30,3 +30,19 @@ def test_a_setting_set_to_its_preset_value_is_not_a_change():
 def test_it_reads_the_same_from_a_config_json_record():
     config = from_preset("default", algo="ddpg", gamma=0.9, seed=2)
     assert off_preset(from_json_dict(to_json_dict(config))) == {"gamma": 0.9}
+
+
+def test_the_faults_guide_quotes_the_error_an_unknown_preset_gets():
+    """docs/guides/faults.md shows a user the one line `--preset fancy` gets; the list it
+    quotes is the presets each algorithm has now."""
+    from pathlib import Path
+
+    from jaxrl_hb.core.errors import ConfigError
+
+    guide = (Path(__file__).resolve().parent.parent / "docs/guides/faults.md").read_text()
+    for algo in ("ddpg", "dqn"):
+        with pytest.raises(ConfigError) as error:
+            from_preset("fancy", algo=algo)
+        listed = str(error.value).split("must be one of ", 1)[1]
+        assert listed == str(sorted(PRESETS[algo]))
+        assert f"`{listed}`" in guide or f"`{error.value}`" in guide
